@@ -1,0 +1,294 @@
+"""The ``rthshil`` command line: reference, virtual, accuracy, scenario, bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+from typing import Any, Sequence
+
+from .config import ConfigError, from_mapping, to_mapping
+from .scenario import BUILTIN, Scenario, load_scenario
+
+log = logging.getLogger("rthshil")
+
+
+def _write_json(path: str | None, data: Any) -> None:
+    text = json.dumps(data, indent=2)
+    if path in (None, "-"):
+        print(text)
+    else:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text + "\n")
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
+    """Set dotted keys (``ilc.lp``) and rebuild, so every value is checked as in a file."""
+    data = to_mapping(scenario)
+    for key, value in overrides.items():
+        node = data
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"'{key}': '{part}' is not a table")
+        node[parts[-1]] = value
+    return from_mapping(Scenario, data)
+
+
+def _scenario_from_args(args: argparse.Namespace) -> Scenario:
+    scenario = load_scenario(args.scenario)
+    overrides: dict[str, Any] = {}
+    for item in getattr(args, "set", None) or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set takes KEY=VALUE, got '{item}'")
+        overrides[key.strip()] = _parse_value(value.strip())
+    if getattr(args, "lp", None) is not None:
+        overrides["ilc.lp"] = args.lp
+    if getattr(args, "fq_cut", None) is not None:
+        overrides["ilc.q"] = "lowpass"
+        overrides["ilc.q_cut_hz"] = args.fq_cut
+    if getattr(args, "q_scalar", None) is not None:
+        overrides["ilc.q"] = "scalar"
+        overrides["ilc.q_scalar"] = args.q_scalar
+    if getattr(args, "kp", None) is not None:
+        overrides["kp"] = args.kp
+    if getattr(args, "no_npc", False):
+        overrides["npc.enabled"] = False
+    if getattr(args, "no_ilc", False):
+        overrides["ilc.enabled"] = False
+    if getattr(args, "integrator", None):
+        overrides["solver.integrator"] = args.integrator
+    return apply_overrides(scenario, overrides) if overrides else scenario
+
+
+# -- commands --------------------------------------------------------------------------
+def cmd_reference(args: argparse.Namespace) -> int:
+    from .reference import reference_solution
+
+    scenario = _scenario_from_args(args)
+    ref = reference_solution(scenario, method=args.method, rtol=args.rtol)
+    if args.csv:
+        Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
+        ref.to_csv(args.csv)
+    summary = {"scenario": scenario.name, "method": args.method, "rtol": args.rtol, **ref.summary()}
+    _write_json(args.json, summary)
+    return 0
+
+
+def _sweep_entries(text: str) -> list[tuple[float, float | None]]:
+    out = []
+    for item in text.split(","):
+        delay, _, cut = item.strip().partition(":")
+        out.append((float(delay), float(cut) if cut else None))
+    return out
+
+
+def cmd_virtual(args: argparse.Namespace) -> int:
+    from .virtual import TransferSettings, print_progress, run_campaign
+
+    t_start = time.perf_counter()
+    scenario = _scenario_from_args(args)
+    options = {}
+    if args.actuator == "second-order":
+        options = {"natural_frequency_hz": args.wn_hz, "damping_ratio": args.zeta}
+    runs: list[tuple[str, Any]] = []
+    entries = _sweep_entries(args.sweep_delays) if args.sweep_delays else [(args.delay_ms, None)]
+    progress = None if args.quiet else print_progress
+    for delay_ms, cut in entries:
+        sc = scenario
+        label = f"tau = {delay_ms:g} ms"
+        if cut is not None:
+            sc = apply_overrides(scenario, {"ilc.q": "lowpass", "ilc.q_cut_hz": cut})
+            label += f", fQ,cut = {cut:g} Hz"
+        elif sc.ilc.q == "lowpass":
+            label += f", fQ,cut = {sc.ilc.q_cut_hz:g} Hz"
+        transfer = TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, args.actuator, options)
+        if progress and len(entries) > 1:
+            print(f"-- {label}", file=sys.stderr)
+        runs.append((label, run_campaign(sc, transfer, args.trials, progress=progress)))
+    wall = time.perf_counter() - t_start
+    results = [r.as_dict() | {"label": label} for label, r in runs]
+    simulated = sum(r["simulated_s"] for r in results)
+    if len(results) == 1:
+        out = results[0]
+    else:
+        out = {"scenario": scenario.name, "sweep": results}
+    out["simulated_s"] = simulated
+    out["wall_s"] = wall
+    out["realtime_factor"] = simulated / wall if wall > 0 else None
+    if args.plots:
+        from . import plots
+
+        d = Path(args.plots)
+        d.mkdir(parents=True, exist_ok=True)
+        label0, first = runs[0]
+        out["plots"] = [
+            str(plots.fig4(first, first.reference, d / "fig4_interface.png")),
+            str(plots.fig5b(runs, d / "fig5b_convergence.png")),
+            str(plots.tracking_error(runs, d / "fig5a_tracking_error.png")),
+        ]
+    _write_json(args.json, out)
+    if not args.json or args.json == "-":
+        return 0
+    last = results[-1]["trials"][-1]
+    print(
+        f"{scenario.name}: {sum(len(r['trials']) for r in results)} trials, "
+        f"final e_rms_rel {last['e_rms_rel']:.3e}; {simulated:.0f} s simulated in {wall:.2f} s "
+        f"({simulated / wall:.0f}x real time) -> {args.json}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def cmd_accuracy(args: argparse.Namespace) -> int:
+    from .accuracy import accuracy_report
+
+    _write_json(args.json, accuracy_report(_scenario_from_args(args)))
+    return 0
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    scenario = _scenario_from_args(args)
+    print(dump_toml(to_mapping(scenario)), end="")
+    return 0
+
+
+def dump_toml(data: dict[str, Any], prefix: str = "") -> str:
+    """A small TOML writer for scenario tables (scalars, strings, arrays, sub-tables)."""
+    lines, tables = [], []
+    for key, value in data.items():
+        if isinstance(value, dict):
+            tables.append((key, value))
+        else:
+            lines.append(f"{key} = {json.dumps(value)}")
+    text = "\n".join(lines) + ("\n" if lines else "")
+    for key, value in tables:
+        name = f"{prefix}{key}"
+        text += f"\n[{name}]\n" + dump_toml(value, name + ".")
+    return text
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    if args.what != "virtual":
+        raise ConfigError(f"unknown benchmark '{args.what}'")
+    cmd = [sys.executable, "-m", "rthshil", "virtual", "--scenario", args.scenario,
+           "--actuator", args.actuator, "--delay-ms", str(args.delay_ms), "--trials", str(args.trials),
+           "--quiet", "--json", "-"]
+    runs = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            print(proc.stderr, file=sys.stderr)
+            return proc.returncode
+        result = json.loads(proc.stdout)
+        runs.append({"process_wall_s": wall, "in_process_wall_s": result["wall_s"],
+                     "simulated_s": result["simulated_s"]})
+    best = min(runs, key=lambda r: r["process_wall_s"])
+    _write_json(args.json, {
+        "benchmark": "virtual campaign, one process, start-up included",
+        "command": " ".join(cmd[1:]),
+        "trials": args.trials,
+        "simulated_s": best["simulated_s"],
+        "process_wall_s": best["process_wall_s"],
+        "realtime_factor": best["simulated_s"] / best["process_wall_s"],
+        "realtime_factor_excluding_startup": best["simulated_s"] / best["in_process_wall_s"],
+        "runs": runs,
+        "target_realtime_factor": 50,
+    })
+    return 0
+
+
+# -- parser ----------------------------------------------------------------------------
+def _add_scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="kist-table1",
+                   help=f"built-in ({', '.join(BUILTIN)}) or a scenario TOML file (default kist-table1)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override any scenario field by its dotted name, e.g. --set npc.gd_kg_per_s=400")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .integrators import METHODS
+    from .transfer import ACTUATORS
+
+    parser = argparse.ArgumentParser(prog="rthshil", description=__doc__)
+    parser.add_argument("-v", "--verbose", action="store_true")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("reference", help="monolithic reference solution of a scenario")
+    _add_scenario_args(p)
+    p.add_argument("--csv", help="write t,z,zdot,y,F at the integrator rate")
+    p.add_argument("--json", help="write the check values (default: stdout)")
+    p.add_argument("--method", default="Radau", choices=("Radau", "BDF", "LSODA", "DOP853"))
+    p.add_argument("--rtol", type=float, default=1e-10)
+    p.set_defaults(func=cmd_reference)
+
+    p = sub.add_parser("virtual", help="virtual RTHS experiment: trials of ILC + NPC")
+    _add_scenario_args(p)
+    p.add_argument("--actuator", default="second-order", choices=ACTUATORS)
+    p.add_argument("--delay-ms", type=float, default=10.0, help="tau on each side (total 2 tau)")
+    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--lp", type=float, help="ILC learning gain Lp")
+    p.add_argument("--fq-cut", type=float, help="zero-phase low-pass Q with this cutoff (Hz)")
+    p.add_argument("--q-scalar", type=float, help="scalar Q in (0, 1] instead of the low-pass")
+    p.add_argument("--kp", type=float, help="task-space P gain")
+    p.add_argument("--no-npc", action="store_true", help="switch the passivity controller off")
+    p.add_argument("--no-ilc", action="store_true", help="switch learning off (every trial is trial 1)")
+    p.add_argument("--integrator", choices=METHODS)
+    p.add_argument("--wn-hz", type=float, default=20.0, help="second-order actuator natural frequency")
+    p.add_argument("--zeta", type=float, default=0.7, help="second-order actuator damping ratio")
+    p.add_argument("--sweep-delays", help="comma list of tau in ms, each optionally :fQ,cut, e.g. 10,60,60:2")
+    p.add_argument("--json", help="result file ('-' for stdout)")
+    p.add_argument("--plots", help="folder for the PNG figures (needs rthshil[plot])")
+    p.add_argument("--quiet", action="store_true", help="no per-trial progress lines")
+    p.set_defaults(func=cmd_virtual)
+
+    p = sub.add_parser("accuracy", help="integrator and specimen sub-step accuracy study")
+    _add_scenario_args(p)
+    p.add_argument("--json", help="result file (default: stdout)")
+    p.set_defaults(func=cmd_accuracy)
+
+    p = sub.add_parser("scenario", help="print a scenario as TOML (a starting point for your own)")
+    _add_scenario_args(p)
+    p.set_defaults(func=cmd_scenario)
+
+    p = sub.add_parser("bench", help="benchmarks that print JSON")
+    p.add_argument("what", choices=("virtual",))
+    p.add_argument("--scenario", default="kist-table1")
+    p.add_argument("--actuator", default="second-order")
+    p.add_argument("--delay-ms", type=float, default=10.0)
+    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--json", help="result file (default: stdout)")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"rthshil: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rthshil: interrupted", file=sys.stderr)
+        return 130

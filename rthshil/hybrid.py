@@ -1,0 +1,179 @@
+"""The multirate hybrid step: the part of the RTHS loop that runs on the real-time PC.
+
+Rates as in Kist et al.: the numerical substructure and the NPC at 1 kHz, the motion command
+and the ILC at 250 Hz (every 4th step). :class:`HybridLoop` is driven by plain method calls,
+one :meth:`~HybridLoop.cycle` per command cycle, with what arrived since the last one:
+
+* the measured interface position ``z'meas`` (m), and
+* the force samples ``F'`` (N) of the integrator steps since the last cycle, one per step
+  and each taken at the start of its step (normally 4; more when datagrams were missed:
+  the integrator catches up, time is never stretched).
+
+Within a cycle each step computes ``Fd`` (Eq. 2) from the numerical velocity ``zdot``, the
+held measured velocity ``z'dot_meas`` and its own force sample, feeds ``F'ad = F' + Fd`` to
+the integrator and advances 1 ms. Then the new measurement arrives: ``z'dot_meas`` is
+updated from successive measurements (held for the steps until the next one), the tracking
+error ``e_track = z - z'meas`` is recorded, and the command is returned:
+
+    zad = z + dILC + Kp (z - z'meas)         (bounded to z0 +- command_limit_m)
+
+Cycle 0 (at t = 0) takes no force samples and returns the first command. A trial of
+N command periods has N + 1 cycles; :meth:`end_trial` applies Eq. 1 for the next trial.
+No clocks, sockets or threads: the virtual experiment, the server and the emulator all
+drive this same object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ilc import IterativeLearningController
+from .npc import PassivityController
+from .scenario import Scenario
+from .substructure import NumericalSubstructure
+
+
+@dataclass
+class TrialRecord:
+    """Everything one trial produced (SI units). Step arrays at 1 kHz, cycle arrays at 250 Hz."""
+
+    t_step: np.ndarray  # start time of each integrator step
+    z: np.ndarray  # interface displacement at the step's start
+    zdot: np.ndarray
+    force_meas: np.ndarray  # F'
+    force_damping: np.ndarray  # Fd
+    force_ad: np.ndarray  # F'ad = F' + Fd
+    zdot_meas_held: np.ndarray  # z'dot_meas as the NPC saw it
+    t_cycle: np.ndarray
+    z_cycle: np.ndarray  # z at each command instant
+    z_meas: np.ndarray  # z'meas
+    e_track: np.ndarray  # z - z'meas
+    z_command: np.ndarray  # zad as sent (after the bound)
+    delta_ilc: np.ndarray  # dILC used in this trial
+    cycles_done: int = 0
+    steps_done: int = 0
+    command_clipped: int = 0
+    faults: int = 0
+
+    def e_rms_rel(self) -> float:
+        """RMS(e_track) / max|z| over the trial (the paper's relative tracking error)."""
+        e = self.e_track[: self.cycles_done]
+        return float(np.sqrt(np.mean(e * e)) / np.max(np.abs(self.z_cycle[: self.cycles_done])))
+
+    def e_max(self) -> float:
+        return float(np.max(np.abs(self.e_track[: self.cycles_done])))
+
+    def npc_max_force(self) -> float:
+        return float(np.max(np.abs(self.force_damping[: self.steps_done]), initial=0.0))
+
+    def npc_energy(self, dt: float) -> float:
+        """Energy the NPC dissipated (J): sum of Fd zdot dt."""
+        n = self.steps_done
+        return float(np.sum(self.force_damping[:n] * self.zdot[:n]) * dt)
+
+
+class HybridLoop:
+    """Numerical substructure + NPC + ILC + task-space P, stepped cycle by cycle."""
+
+    def __init__(self, scenario: Scenario, method: str | None = None, command_limit_m: float = 0.1):
+        self.scenario = scenario
+        self.numerical = NumericalSubstructure(scenario, method)
+        self.dt = scenario.solver.dt_s
+        self.every = scenario.solver.command_every
+        self.npc = PassivityController(scenario.npc, self.dt)
+        self.cycles = scenario.trial_cycles + 1
+        self.ilc = IterativeLearningController(scenario.ilc, self.cycles, scenario.solver.command_period_s)
+        self.kp = scenario.kp
+        self.command_limit = command_limit_m
+        self.z0 = self.numerical.z
+        self.trial = 0
+        self.record = self._new_record()
+        self._open = False
+
+    def _new_record(self) -> TrialRecord:
+        n, c = self.scenario.trial_steps, self.cycles
+        z = np.zeros
+        return TrialRecord(
+            np.arange(n) * self.dt, z(n), z(n), z(n), z(n), z(n), z(n),
+            np.arange(c) * self.scenario.solver.command_period_s, z(c), z(c), z(c), z(c),
+            self.ilc.delta.copy(),
+        )
+
+    def start_trial(self) -> None:
+        """Reset the substructure and the NPC to the trial's initial state."""
+        self.numerical.reset()
+        self.npc.reset()
+        self.record = self._new_record()
+        self._zmeas_prev = self.z0
+        self._zdot_meas = 0.0
+        self._force_ad = self.scenario.static_interface_force_n
+        self._open = True
+
+    @property
+    def finished(self) -> bool:
+        """All cycles of the trial have run."""
+        return self.record.cycles_done >= self.cycles
+
+    def cycle(self, z_meas: float, forces) -> float:
+        """One command cycle: integrate over ``forces`` (N, one per step), return zad (m)."""
+        if not self._open:
+            raise RuntimeError("start_trial() first")
+        rec = self.record
+        k = rec.cycles_done
+        if k >= self.cycles:
+            raise RuntimeError("the trial is over: end_trial() and start_trial()")
+        num, npc = self.numerical, self.npc
+        steps = 0
+        zdm = self._zdot_meas
+        f_ad = self._force_ad
+        i = rec.steps_done
+        for f in forces:
+            if num.k >= len(rec.z):
+                break  # a late final cycle: no steps beyond the trial
+            zdot = num.zdot
+            fd = npc.step(zdot, zdm, f, f_ad)
+            f_ad = f + fd
+            rec.z[i] = num.z
+            rec.zdot[i] = zdot
+            rec.force_meas[i] = f
+            rec.force_damping[i] = fd
+            rec.force_ad[i] = f_ad
+            rec.zdot_meas_held[i] = zdm
+            num.step(f_ad)
+            i += 1
+            steps += 1
+        rec.steps_done = i
+        self._force_ad = f_ad
+        if steps:
+            self._zdot_meas = (z_meas - self._zmeas_prev) / (steps * self.dt)
+        self._zmeas_prev = z_meas
+        z = num.z
+        e = z - z_meas
+        # A catch-up cycle lands on the command instant its steps reached.
+        k = min(num.k // self.every, self.cycles - 1) if steps else k
+        zad = z + self.ilc.delta[k] + self.kp * e
+        lo, hi = self.z0 - self.command_limit, self.z0 + self.command_limit
+        if not lo <= zad <= hi:
+            rec.command_clipped += 1
+            if zad != zad:  # NaN: hold the last command (or the start) and count it
+                zad = rec.z_command[k - 1] if k else self.z0
+                rec.faults += 1
+            else:
+                zad = hi if zad > hi else lo
+        rec.z_cycle[k] = z
+        rec.z_meas[k] = z_meas
+        rec.e_track[k] = e
+        rec.z_command[k] = zad
+        rec.cycles_done = k + 1
+        return zad
+
+    def end_trial(self) -> TrialRecord:
+        """Close the trial and learn from it (Eq. 1). Returns the trial's record."""
+        rec = self.record
+        self._open = False
+        self.trial += 1
+        if rec.cycles_done == self.cycles and np.all(np.isfinite(rec.e_track)):
+            self.ilc.update(rec.e_track)
+        return rec

@@ -1,0 +1,57 @@
+"""Iterative learning control in the trial domain (Eq. 1 of Kist et al.).
+
+    dILC_{j+1} = Q (L e_track,j + dILC_j),   L = Lp,   e_track = z - z'meas
+
+``e_track,j`` and ``dILC_j`` are whole-trial signals sampled at the command rate (250 Hz).
+The robustness filter Q is either a zero-phase low-pass (a Butterworth filter of order
+``q_order`` run forward and backward by ``scipy.signal.sosfiltfilt``, so its gain at the
+cutoff ``q_cut_hz`` is 1/2 and its phase is zero) or a scalar constant in (0, 1].
+The motion command of the next trial is ``zad = z + dILC (+ Kp (z - z'meas))``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from .scenario import IlcSettings
+
+
+class IterativeLearningController:
+    """Holds dILC for the next trial and applies Eq. 1 at the end of each trial."""
+
+    def __init__(self, settings: IlcSettings, samples: int, sample_period_s: float):
+        self.settings = settings
+        self.samples = samples
+        self.delta = np.zeros(samples)
+        self.trials_learned = 0
+        self._sos = None
+        if settings.q == "lowpass":
+            nyquist = 0.5 / sample_period_s
+            if not 0.0 < settings.q_cut_hz < nyquist:
+                raise ValueError(f"ilc.q_cut_hz must lie in (0, {nyquist:g}) Hz")
+            self._sos = signal.butter(settings.q_order, settings.q_cut_hz, fs=1.0 / sample_period_s, output="sos")
+        elif not 0.0 < settings.q_scalar <= 1.0:
+            raise ValueError("ilc.q_scalar must lie in (0, 1]")
+
+    def robustness_filter(self, x: np.ndarray) -> np.ndarray:
+        """Q applied to a whole-trial signal."""
+        if self._sos is None:
+            return self.settings.q_scalar * x
+        return signal.sosfiltfilt(self._sos, x)
+
+    def update(self, e_track: np.ndarray) -> np.ndarray:
+        """Eq. 1 with the tracking error of the trial just ended; returns the new dILC."""
+        e = np.asarray(e_track, dtype=float)
+        if e.shape != self.delta.shape:
+            raise ValueError(f"e_track has {e.shape[0]} samples, the trial has {self.samples}")
+        if not np.all(np.isfinite(e)):
+            raise ValueError("e_track holds non-finite values: the trial is not usable for learning")
+        if self.settings.enabled:
+            self.delta = self.robustness_filter(self.settings.lp * e + self.delta)
+            self.trials_learned += 1
+        return self.delta
+
+    def reset(self) -> None:
+        self.delta = np.zeros(self.samples)
+        self.trials_learned = 0

@@ -1,0 +1,177 @@
+"""Fixed-step integrators: ode3 (Bogacki-Shampine), RK4, ode8 (Dormand-Prince 8), exact.
+
+Two ways to use them:
+
+* :func:`rk_step` advances any ODE ``y' = f(t, y)`` by one explicit Runge-Kutta step.
+* :class:`LinearStepper` advances a linear system ``s' = A s + Bp p(t) + Bh u`` whose
+  input splits into a *prescribed* part ``p(t)`` (known in advance, e.g. the base motion)
+  and a *held* part ``u`` (constant over the step, e.g. the measured force, zero-order
+  hold). For an explicit Runge-Kutta method on a linear system the step is itself linear:
+  ``s+ = Phi s + sum_c Gc p(t + c h) + H u``. The stepper runs the Butcher tableau once on
+  matrices to find ``Phi``, ``Gc`` and ``H``; the result is the same RK method to rounding
+  (tests hold it to that), at the cost of one small matrix-vector product per step.
+  ``method="exact"`` uses the state-transition matrix instead (``scipy.linalg.expm``, Van
+  Loan's block form): exact for the held input under zero-order hold and for the prescribed
+  input under first-order hold (linear between the step's ends).
+
+ode8: Simulink's ode8 is the 13-stage Dormand-Prince RK8(7); here the 12-stage 8th-order
+Dormand-Prince method of Hairer's DOP853 is used, with the coefficients SciPy ships for its
+``DOP853`` solver. Both are 8th order; results differ at the level of their local error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.integrate._ivp import dop853_coefficients as _dop853
+from scipy.linalg import expm
+
+
+@dataclass(frozen=True)
+class Tableau:
+    """An explicit Butcher tableau (``a`` strictly lower triangular)."""
+
+    name: str
+    order: int
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+
+
+_BS3 = Tableau(
+    "ode3",
+    3,
+    np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 0.75, 0.0]]),
+    np.array([2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0]),
+    np.array([0.0, 0.5, 0.75]),
+)
+_RK4 = Tableau(
+    "rk4",
+    4,
+    np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]], dtype=float),
+    np.array([1.0, 2.0, 2.0, 1.0]) / 6.0,
+    np.array([0.0, 0.5, 0.5, 1.0]),
+)
+_DP8 = Tableau(
+    "ode8",
+    8,
+    np.array(_dop853.A[: _dop853.N_STAGES, : _dop853.N_STAGES], dtype=float),
+    np.array(_dop853.B, dtype=float),
+    np.array(_dop853.C[: _dop853.N_STAGES], dtype=float),
+)
+
+TABLEAUS: dict[str, Tableau] = {t.name: t for t in (_BS3, _RK4, _DP8)}
+METHODS = (*TABLEAUS, "exact")
+
+
+def tableau(name: str) -> Tableau:
+    try:
+        return TABLEAUS[name]
+    except KeyError:
+        raise ValueError(f"unknown integrator '{name}' (choose from {', '.join(METHODS)})") from None
+
+
+def rk_step(
+    f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray, h: float, tab: Tableau
+) -> np.ndarray:
+    """One explicit Runge-Kutta step of ``y' = f(t, y)`` from ``t`` to ``t + h``."""
+    k: list[np.ndarray] = []
+    for i in range(len(tab.b)):
+        yi = y
+        for j in range(i):
+            if tab.a[i, j] != 0.0:
+                yi = yi + h * tab.a[i, j] * k[j]
+        k.append(np.asarray(f(t + tab.c[i] * h, yi)))
+    out = y
+    for bi, ki in zip(tab.b, k):
+        if bi != 0.0:
+            out = out + h * bi * ki
+    return out
+
+
+class LinearStepper:
+    """One fixed step of ``s' = A s + Bp p(t) + Bh u`` as ``s+ = Phi s + sum Gc p_c + H u``.
+
+    ``stage_times`` are the fractions ``c`` of the step at which the prescribed input is
+    sampled (ode3: 0, 1/2, 3/4; exact: 0 and 1).
+    """
+
+    def __init__(self, a: np.ndarray, bp: np.ndarray, bh: np.ndarray, h: float, method: str):
+        a, bp, bh = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (a, bp, bh))
+        self.method = method
+        self.h = h
+        if method == "exact":
+            self.phi, gp, self.h_held = _exact_matrices(a, bp, bh, h)
+            self.stage_times = np.array([0.0, 1.0])
+            self.g = gp
+        else:
+            tab = tableau(method)
+            self.phi, g_stage, self.h_held = _rk_matrices(a, bp, bh, h, tab)
+            # Stages that sample the input at the same instant share one matrix.
+            times = np.unique(tab.c)
+            self.stage_times = times
+            self.g = np.stack(
+                [sum(g_stage[i] for i in range(len(tab.c)) if tab.c[i] == c) for c in times]
+            )
+
+    def prescribed_forcing(self, p: Callable[[np.ndarray], np.ndarray], t0: np.ndarray) -> np.ndarray:
+        """Per-step prescribed contribution ``sum_c Gc p(t0 + c h)`` for many steps at once.
+
+        ``p`` maps an array of times (k,) to inputs (k, m). Returns shape (len(t0), n).
+        """
+        t0 = np.asarray(t0, dtype=float)
+        out = np.zeros((len(t0), self.phi.shape[0]))
+        for c, gc in zip(self.stage_times, self.g):
+            out += p(t0 + c * self.h) @ gc.T
+        return out
+
+    def step(self, s: np.ndarray, forcing: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self.phi @ s + forcing + self.h_held @ u
+
+
+def _rk_matrices(a, bp, bh, h, tab: Tableau):
+    """Run the tableau symbolically: every stage derivative is linear in s, p_i and u."""
+    n, mp, mh = a.shape[0], bp.shape[1], bh.shape[1]
+    stages = len(tab.b)
+    ks: list[np.ndarray] = []  # Ki = Ps s + sum_l Pp[l] p_l + Ph u
+    kp: list[np.ndarray] = []  # (stages, n, mp)
+    kh: list[np.ndarray] = []
+    for i in range(stages):
+        ys = np.eye(n)
+        yp = np.zeros((stages, n, mp))
+        yh = np.zeros((n, mh))
+        for j in range(i):
+            w = h * tab.a[i, j]
+            if w != 0.0:
+                ys = ys + w * ks[j]
+                yp = yp + w * kp[j]
+                yh = yh + w * kh[j]
+        ks.append(a @ ys)
+        kpi = np.einsum("ab,lbc->lac", a, yp)
+        kpi[i] += bp
+        kp.append(kpi)
+        kh.append(a @ yh + bh)
+    phi = np.eye(n) + h * sum(bi * k for bi, k in zip(tab.b, ks))
+    gp = h * sum(bi * k for bi, k in zip(tab.b, kp))
+    gh = h * sum(bi * k for bi, k in zip(tab.b, kh))
+    return phi, gp, gh
+
+
+def _exact_matrices(a, bp, bh, h):
+    """Van Loan: expm of [[A, Bp, 0, Bh], [0, 0, I/h, 0], [0, 0, 0, 0], [0, 0, 0, 0]] h."""
+    n, mp, mh = a.shape[0], bp.shape[1], bh.shape[1]
+    size = n + 2 * mp + mh
+    big = np.zeros((size, size))
+    big[:n, :n] = a
+    big[:n, n : n + mp] = bp
+    big[:n, n + 2 * mp :] = bh
+    big[n : n + mp, n + mp : n + 2 * mp] = np.eye(mp) / h
+    e = expm(big * h)
+    phi = e[:n, :n]
+    gam1 = e[:n, n : n + mp]  # integral of e^{A s} ds Bp
+    gam2 = e[:n, n + mp : n + 2 * mp]  # the ramp's share
+    held = e[:n, n + 2 * mp :]
+    # p(t) = p0 + (p1 - p0) s/h  =>  s+ = Phi s + (gam1 - gam2) p0 + gam2 p1 + held u
+    return phi, np.stack([gam1 - gam2, gam2]), held

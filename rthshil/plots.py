@@ -1,0 +1,85 @@
+"""Figures of the paper reproduced from virtual runs (needs the ``plot`` extra: matplotlib)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .reference import ReferenceSolution
+from .virtual import CampaignResult
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise SystemExit("plots need matplotlib: pip install 'rthshil[plot]'") from exc
+    return plt
+
+
+def fig4(result: CampaignResult, ref: ReferenceSolution, path: Path) -> Path:
+    """Fig. 4: interface displacement and force, trial 1 and the last, against the reference."""
+    plt = _pyplot()
+    fig, (ax_z, ax_f) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    last = len(result.trials)
+    for rec, label, style in ((result.first, "trial 1", "--"), (result.last, f"trial {last}", "-")):
+        c, n = rec.cycles_done, rec.steps_done
+        ax_z.plot(rec.t_cycle[:c], rec.z_meas[:c] * 1e3, style, lw=1.0, label=f"z'meas, {label}")
+        ax_f.plot(rec.t_step[:n], rec.force_ad[:n], style, lw=1.0, label=f"F'ad, {label}")
+    ax_z.plot(ref.t, ref.z * 1e3, "k:", lw=1.2, label="z ref")
+    ax_f.plot(ref.t, ref.force, "k:", lw=1.2, label="F ref")
+    ax_z.set_ylabel("interface displacement (mm)")
+    ax_f.set_ylabel("interface force (N)")
+    ax_f.set_xlabel("time (s)")
+    tau = result.transfer.pre_delay_s * 1e3
+    ax_z.set_title(f"{result.scenario}, {result.transfer.actuator}, tau = {tau:g} ms each side")
+    for ax in (ax_z, ax_f):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def fig5b(results: Sequence[tuple[str, CampaignResult]], path: Path) -> Path:
+    """Fig. 5b: relative RMS tracking error per trial, one line per delay (or setting)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for label, res in results:
+        trials = [t.trial for t in res.trials]
+        ax.semilogy(trials, [t.e_rms_rel for t in res.trials], "o-", ms=3, label=label)
+    ax.set_xlabel("trial")
+    ax.set_ylabel("e_rms_rel = RMS(e_track) / max|z|")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def tracking_error(results: Sequence[tuple[str, CampaignResult]], path: Path) -> Path:
+    """Fig. 5a/6a: tracking error over time in trial 1 and the last, per run."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for label, res in results:
+        for ax, rec in zip(axes, (res.first, res.last)):
+            c = rec.cycles_done
+            ax.plot(rec.t_cycle[:c], np.asarray(rec.e_track[:c]) * 1e3, lw=0.8, label=label)
+    axes[0].set_title("trial 1")
+    axes[1].set_title("last trial")
+    for ax in axes:
+        ax.set_ylabel("e_track (mm)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,157 @@
+"""The reference solution: both substructures integrated monolithically, no transfer system.
+
+This is what an RTHS experiment should ideally reproduce. The coupled state
+``[z, zdot, y, ydot]`` is integrated with SciPy's stiff ``Radau`` solver at tight tolerance.
+The contact makes the right-hand side non-smooth at ``y = 0``; the integration stops there
+(an event) and restarts, so that every piece is smooth and the solver keeps its order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .scenario import Scenario
+from .substructure import numerical_substructure
+
+
+@dataclass(frozen=True)
+class ReferenceSolution:
+    """Samples at the integrator rate over one trial, ``t = 0 .. period`` inclusive."""
+
+    t: np.ndarray
+    z: np.ndarray
+    zdot: np.ndarray
+    y: np.ndarray
+    force: np.ndarray
+
+    def contact_interval(self) -> tuple[float, float]:
+        """First and last sample time (s) with the lower mass on the ground (y < 0)."""
+        on = np.flatnonzero(self.y < 0.0)
+        if on.size == 0:
+            return (float("nan"), float("nan"))
+        return float(self.t[on[0]]), float(self.t[on[-1]])
+
+    def summary(self) -> dict[str, float]:
+        i_min = int(np.argmin(self.z))
+        i_fmax = int(np.argmax(self.force))
+        start, end = self.contact_interval()
+        return {
+            "contact_start_s": start,
+            "contact_end_s": end,
+            "z0_m": float(self.z[0]),
+            "z_min_m": float(self.z[i_min]),
+            "t_z_min_s": float(self.t[i_min]),
+            "z_end_m": float(self.z[-1]),
+            "force_min_n": float(self.force.min()),
+            "force_max_n": float(self.force[i_fmax]),
+            "t_force_max_s": float(self.t[i_fmax]),
+        }
+
+    def to_csv(self, path: str) -> None:
+        data = np.column_stack([self.t, self.z, self.zdot, self.y, self.force])
+        np.savetxt(path, data, delimiter=",", header="t,z,zdot,y,F", comments="", fmt="%.12g")
+
+
+STIFF_METHODS = ("Radau", "BDF", "LSODA")
+
+
+def reference_solution(
+    scenario: Scenario, method: str = "Radau", rtol: float = 1e-10, atol: float = 1e-13
+) -> ReferenceSolution:
+    """Integrate the coupled system over one trial and sample it at the scenario's step.
+
+    ``method`` is a ``scipy.integrate.solve_ivp`` method; the stiff ones are ``Radau``
+    (default), ``BDF`` and ``LSODA``. Radau at rtol 1e-10 agrees with LSODA at 1e-11 on
+    z to about 1e-12 m; LSODA is about ten times faster, which is why the virtual
+    experiment uses it for its fidelity figures.
+    """
+    if scenario.numerical.matrices is not None:
+        return _reference_matrix(scenario, method, rtol, atol)
+    num, sp = scenario.numerical, scenario.specimen
+    g = scenario.g
+    kc, lam = sp.ground_stiffness_n_per_m, sp.ground_damping
+
+    def rhs(t: float, s: np.ndarray) -> np.ndarray:
+        z, zd, y, yd = s
+        zex, zexd = scenario.base_motion(t)
+        f = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
+        fc = max(0.0, -y * (kc - lam * yd)) if y < 0.0 else 0.0
+        zdd = (
+            num.stiffness_n_per_m * (zex - z - num.rest_length_m)
+            + num.damping_n_s_per_m * (zexd - zd)
+            - num.mass_kg * g
+            - f
+        ) / num.mass_kg
+        ydd = (f - sp.mass_kg * g + fc) / sp.mass_kg
+        return np.array([zd, zdd, yd, ydd])
+
+    s0 = np.array([scenario.z0, 0.0, scenario.y0, 0.0])
+    t, states = _integrate_piecewise(rhs, s0, scenario, 2, method, rtol, atol)
+    z, zd, y, yd = states
+    force = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
+    return ReferenceSolution(t, z, zd, y, force)
+
+
+def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float) -> ReferenceSolution:
+    """The same for an n-DOF numerical substructure given by matrices."""
+    model = numerical_substructure(scenario)
+    a, bp, bh = model.state_space()
+    sp, g = scenario.specimen, scenario.g
+    kc, lam = sp.ground_stiffness_n_per_m, sp.ground_damping
+    n2 = 2 * model.n
+    iz, iv = model.interface_dof, model.n + model.interface_dof
+
+    def rhs(t: float, s: np.ndarray) -> np.ndarray:
+        x, y, yd = s[:n2], s[n2], s[n2 + 1]
+        f = sp.stiffness_n_per_m * (x[iz] - y - sp.rest_length_m) + sp.damping_n_s_per_m * (x[iv] - yd)
+        fc = max(0.0, -y * (kc - lam * yd)) if y < 0.0 else 0.0
+        zex, zexd = scenario.base_motion(t)
+        dx = a @ x + bp @ np.array([zex, zexd]) + bh @ np.array([1.0, f])
+        return np.concatenate([dx, [yd, (f - sp.mass_kg * g + fc) / sp.mass_kg]])
+
+    x0 = model.static_displacement(scenario.zex0, scenario.static_interface_force_n)
+    s0 = np.concatenate([x0, np.zeros(model.n), [scenario.y0, 0.0]])
+    t, states = _integrate_piecewise(rhs, s0, scenario, n2, method, rtol, atol)
+    z, zd, y, yd = states[iz], states[iv], states[n2], states[n2 + 1]
+    force = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
+    return ReferenceSolution(t, z, zd, y, force)
+
+
+def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol: float, atol: float):
+    """solve_ivp from contact event to contact event; dense output sampled at dt."""
+    period, dt = scenario.excitation.period_s, scenario.solver.dt_s
+    t_out = np.arange(round(period / dt) + 1) * dt
+    out = np.empty((len(s0), len(t_out)))
+
+    t0, s = 0.0, np.asarray(s0, dtype=float)
+    filled = 0
+    while filled < len(t_out):
+        # Watch for the next crossing of y = 0 in the direction that leaves the present side.
+        y, ydot = s[iy], rhs(t0, s)[iy]
+        above = y > 0.0 or (y == 0.0 and ydot > 0.0)
+
+        def ground(t: float, state: np.ndarray) -> float:
+            return state[iy]
+
+        ground.terminal = True  # type: ignore[attr-defined]
+        ground.direction = -1.0 if above else 1.0  # type: ignore[attr-defined]
+        sol = solve_ivp(
+            rhs, (t0, period), s, method=method, rtol=rtol, atol=atol,
+            dense_output=True, events=ground,
+        )
+        if not sol.success:
+            raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
+        t_end = sol.t[-1]
+        last = sol.status == 0
+        upto = len(t_out) if last else int(np.searchsorted(t_out, t_end, side="right"))
+        if upto > filled:
+            out[:, filled:upto] = sol.sol(t_out[filled:upto])
+            filled = upto
+        if last:
+            break
+        t0, s = float(sol.t_events[0][-1]), sol.y_events[0][-1].copy()
+        s[iy] = 0.0  # exactly on the ground
+    return t_out, out

@@ -1,0 +1,258 @@
+"""The benchmark scenario: parameters, initial state and base excitation.
+
+The system is the two-mass oscillator with ground contact of Kist et al., "Investigation of
+the Use of Commercial Robotic Arms for Real-Time Hybrid Substructuring" (Figs. 2-6, Tables 1
+and 2). Vertical axis, upward positive, SI units, the ground at height 0. A prescribed base
+at height ``zex(t)`` carries the numerical substructure (mass ``m_num`` on spring ``k_num``
+of rest length 0.2 m and damper ``d_num``); its height ``z`` is the interface displacement.
+The experimental substructure (the specimen) is the lower mass ``m_exp`` on spring ``k_exp``
+(rest length 0.1 m) and damper ``d_exp`` with Hunt-Crossley ground contact below it.
+
+Initial state: static equilibrium with the lower mass ``gap`` above the ground. One trial is
+one period of ``zex(t) = zex0 - A/2 (1 - cos(2 pi fex t))``. See ``docs/benchmark.md``.
+
+Two scenarios are built in: ``kist-table1`` (the paper's virtual runs) and ``kist-table2``
+(its experimental parameters). Any scenario can be written to and read from TOML; every
+parameter is a field, and a ``[numerical.matrices]`` table replaces the 1-DOF numerical
+substructure by a user's n-DOF linear model.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from .config import ConfigError, from_mapping, load_toml
+
+IntegratorName = Literal["ode3", "rk4", "ode8", "exact"]
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """Raised-cosine base motion: down by ``amplitude_m`` and back within one period."""
+
+    amplitude_m: float = 0.02
+    frequency_hz: float = 0.25
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.frequency_hz
+
+
+@dataclass(frozen=True)
+class MatrixModel:
+    """An n-DOF linear numerical substructure, ``M x'' + C x' + K x = f``.
+
+    ``f = base_stiffness * zex + base_damping * zex' + constant_force - e_i F'ad`` where
+    ``e_i`` selects ``interface_dof`` (0-based). Coordinates are absolute heights in m, so
+    ``constant_force`` (N) holds gravity and the rest-length terms of the springs.
+    """
+
+    mass: list[list[float]]
+    damping: list[list[float]]
+    stiffness: list[list[float]]
+    base_stiffness: list[float]
+    base_damping: list[float]
+    constant_force: list[float]
+    interface_dof: int = 0
+
+    def __post_init__(self) -> None:
+        n = len(self.stiffness)
+        shapes = {name: (len(getattr(self, name)), {len(r) for r in getattr(self, name)})
+                  for name in ("mass", "damping", "stiffness")}
+        if any(rows != n or cols != {n} for rows, cols in shapes.values()):
+            desc = ", ".join(f"{k} {r}x{'/'.join(map(str, sorted(c)))}" for k, (r, c) in shapes.items())
+            raise ConfigError(f"numerical.matrices: mass, damping and stiffness must all be n x n ({desc})")
+        for name in ("base_stiffness", "base_damping", "constant_force"):
+            if len(getattr(self, name)) != n:
+                raise ConfigError(f"numerical.matrices.{name} must have {n} entries")
+        if not 0 <= self.interface_dof < n:
+            raise ConfigError(f"numerical.matrices.interface_dof must be in 0..{n - 1}")
+
+
+@dataclass(frozen=True)
+class Numerical:
+    """The numerical substructure (the part the server integrates)."""
+
+    mass_kg: float = 9.6187
+    stiffness_n_per_m: float = 10_000.0
+    damping_n_s_per_m: float = 500.0
+    rest_length_m: float = 0.2
+    matrices: MatrixModel | None = None
+
+
+@dataclass(frozen=True)
+class Specimen:
+    """The experimental substructure with Hunt-Crossley ground contact (exponent 1)."""
+
+    mass_kg: float = 0.3813
+    stiffness_n_per_m: float = 8650.0
+    damping_n_s_per_m: float = 10.0
+    rest_length_m: float = 0.1
+    gap_m: float = 0.013
+    ground_stiffness_n_per_m: float = 1.0e6
+    hunt_crossley_alpha_s_per_m: float = 0.2
+
+    @property
+    def ground_damping(self) -> float:
+        """Hunt-Crossley lambda = 1.5 alpha kc (N s/m^2)."""
+        return 1.5 * self.hunt_crossley_alpha_s_per_m * self.ground_stiffness_n_per_m
+
+
+@dataclass(frozen=True)
+class IlcSettings:
+    """Eq. 1: dILC_{j+1} = Q (Lp e_j + dILC_j), in the trial domain at the command rate."""
+
+    lp: float = 0.5
+    q: Literal["lowpass", "scalar"] = "lowpass"
+    q_cut_hz: float = 4.0
+    q_scalar: float = 1.0
+    q_order: int = 2
+    enabled: bool = True
+
+
+@dataclass(frozen=True)
+class NpcGuard:
+    """Guard for Eq. 2's division by the filtered total power (see ``rthshil.npc``)."""
+
+    ratio_max: float = 1.0
+    power_floor_w: float = 1.0e-3
+    force_max_n: float = 200.0
+
+
+@dataclass(frozen=True)
+class NpcSettings:
+    """Eq. 2: normalized passivity control, gain ``gd`` and low-pass time constant ``t_lp_s``."""
+
+    gd_kg_per_s: float = 800.0
+    t_lp_s: float = 0.01
+    enabled: bool = True
+    guard: NpcGuard = field(default_factory=NpcGuard)
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Fixed-step integration of the numerical substructure and the command rate."""
+
+    integrator: IntegratorName = "ode3"
+    dt_s: float = 0.001
+    command_every: int = 4
+    specimen_substeps: int = 8
+
+    @property
+    def command_period_s(self) -> float:
+        return self.dt_s * self.command_every
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    g: float = 9.81
+    excitation: Excitation = field(default_factory=Excitation)
+    numerical: Numerical = field(default_factory=Numerical)
+    specimen: Specimen = field(default_factory=Specimen)
+    ilc: IlcSettings = field(default_factory=IlcSettings)
+    kp: float = 0.0
+    npc: NpcSettings = field(default_factory=NpcSettings)
+    solver: SolverSettings = field(default_factory=SolverSettings)
+
+    def __post_init__(self) -> None:
+        positive = {
+            "excitation.frequency_hz": self.excitation.frequency_hz,
+            "numerical.mass_kg": self.numerical.mass_kg,
+            "specimen.mass_kg": self.specimen.mass_kg,
+            "specimen.stiffness_n_per_m": self.specimen.stiffness_n_per_m,
+            "specimen.ground_stiffness_n_per_m": self.specimen.ground_stiffness_n_per_m,
+            "solver.dt_s": self.solver.dt_s,
+            "npc.t_lp_s": self.npc.t_lp_s,
+            "ilc.q_cut_hz": self.ilc.q_cut_hz,
+        }
+        for key, value in positive.items():
+            if not value > 0:
+                raise ConfigError(f"'{key}' must be positive, got {value}")
+        if self.solver.command_every < 1 or self.solver.specimen_substeps < 1:
+            raise ConfigError("'solver.command_every' and 'solver.specimen_substeps' must be >= 1")
+        samples = self.excitation.period_s / self.solver.command_period_s
+        if abs(samples - round(samples)) > 1e-9:
+            raise ConfigError("the trial period must be a whole number of command periods")
+
+    # -- derived quantities -------------------------------------------------------------
+    @property
+    def trial_steps(self) -> int:
+        """1 kHz integrator steps in one trial."""
+        return round(self.excitation.period_s / self.solver.dt_s)
+
+    @property
+    def trial_cycles(self) -> int:
+        """Command cycles (250 Hz) in one trial."""
+        return self.trial_steps // self.solver.command_every
+
+    @property
+    def static_interface_force_n(self) -> float:
+        return self.specimen.mass_kg * self.g
+
+    @property
+    def y0(self) -> float:
+        return self.specimen.gap_m
+
+    @property
+    def z0(self) -> float:
+        s = self.specimen
+        return s.gap_m + s.rest_length_m + self.static_interface_force_n / s.stiffness_n_per_m
+
+    def base_motion(self, t):
+        """Base height zex (m) and velocity (m/s) at time(s) ``t`` (s) into the trial."""
+        a, w = self.excitation.amplitude_m, 2.0 * np.pi * self.excitation.frequency_hz
+        return self.zex0 - 0.5 * a * (1.0 - np.cos(w * t)), -0.5 * a * w * np.sin(w * t)
+
+    @cached_property
+    def zex0(self) -> float:
+        """Base height that puts the interface at ``z0`` in static equilibrium."""
+        from .substructure import numerical_substructure
+
+        return numerical_substructure(self).base_height_for(self.z0, self.static_interface_force_n)
+
+    def with_overrides(self, **changes: object) -> "Scenario":
+        """A copy with dotted-path overrides, e.g. ``{'ilc.lp': 0.3}``."""
+        return _replace_dotted(self, changes)
+
+
+def _replace_dotted(obj: object, changes: dict[str, object]) -> object:
+    direct: dict[str, object] = {}
+    nested: dict[str, dict[str, object]] = {}
+    for key, value in changes.items():
+        head, _, rest = key.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            direct[head] = value
+    for head, sub in nested.items():
+        direct[head] = _replace_dotted(getattr(obj, head), sub)
+    return replace(obj, **direct)  # type: ignore[type-var]
+
+
+BUILTIN = ("kist-table1", "kist-table2")
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name, or a scenario TOML file by path."""
+    text = str(name_or_path)
+    if text in BUILTIN:
+        ref = resources.files("rthshil") / "scenarios" / f"{text}.toml"
+        with ref.open("rb") as fh:
+            return from_mapping(Scenario, tomllib.load(fh))
+    path = Path(text)
+    if not path.exists():
+        raise ConfigError(
+            f"no scenario '{text}': not a built-in ({', '.join(BUILTIN)}) and no such file"
+        )
+    data = load_toml(path)
+    data.setdefault("name", path.stem)
+    return from_mapping(Scenario, data)
+

@@ -1,0 +1,183 @@
+"""The virtual transfer system: transport delays and actuator models (no clock, no I/O).
+
+Signal flow of one virtual trial (Fig. 3 of Kist et al.): the hybrid loop's command ``zad``
+(every 4 ms) passes the *pre-processing* delay, the actuator tracks it at 1 kHz and moves
+the specimen, and the actuator position passes the *post-processing* delay to become
+``z'meas``. The paper uses the same delay tau on both sides, 2 tau in total.
+
+:class:`TransportDelay` is Simulink's Transport Delay: it returns its input of ``tau``
+seconds ago, linearly interpolated between the samples it was given. The 4 ms command
+therefore reaches the actuator as a piecewise-linear reference (what a robot's
+interpolator makes of it), and a delay of at least one command period is exact for the
+delayed samples themselves. Before the first sample, and for a delay shorter than the
+sample spacing, the value is held.
+
+Actuators take the delayed reference position once per integrator step and estimate its
+velocity themselves, as a real controller does from the commands it receives.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+from .integrators import LinearStepper
+
+
+class TransportDelay:
+    """Pure delay of ``tau_s`` with linear interpolation between pushed samples."""
+
+    def __init__(self, tau_s: float, capacity: int = 4096):
+        if tau_s < 0.0 or not math.isfinite(tau_s):
+            raise ValueError("a delay must be finite and non-negative")
+        self.tau = tau_s
+        self._t = [0.0] * capacity
+        self._x = [0.0] * capacity
+        self._cap = capacity
+        self.reset(0.0)
+
+    def reset(self, x0: float, t0: float = -math.inf) -> None:
+        """Empty the line; its output is ``x0`` until samples say otherwise."""
+        self._n = 0  # samples pushed
+        self._x0 = x0
+        self._t0 = t0
+        self._i = 0  # search hint: index of the newest sample at or before the last query
+
+    def push(self, t: float, x: float) -> None:
+        """Append the input value ``x`` at time ``t`` (s, non-decreasing)."""
+        j = self._n % self._cap
+        self._t[j] = t
+        self._x[j] = x
+        self._n += 1
+
+    def value(self, t: float) -> float:
+        """The delayed signal at time ``t``: input at ``t - tau``, interpolated."""
+        ts = t - self.tau
+        n = self._n
+        if n == 0:
+            return self._x0
+        cap, tt, xx = self._cap, self._t, self._x
+        first = max(0, n - cap)
+        if ts < tt[first % cap]:
+            return self._x0 if first == 0 else xx[first % cap]
+        i = max(self._i, first)
+        while i + 1 < n and tt[(i + 1) % cap] <= ts:
+            i += 1
+        self._i = i
+        if i + 1 >= n:
+            return xx[i % cap]
+        ta, tb = tt[i % cap], tt[(i + 1) % cap]
+        xa, xb = xx[i % cap], xx[(i + 1) % cap]
+        return xa + (xb - xa) * (ts - ta) / (tb - ta)
+
+
+class Actuator(Protocol):
+    """What the virtual experiment (and later the emulator) needs of an actuator."""
+
+    name: str
+
+    def reset(self, z0: float) -> None:
+        """At rest at interface height ``z0`` (m)."""
+
+    def step(self, dt: float, reference: float) -> None:
+        """Track ``reference`` (m, reached linearly over the step) for ``dt`` seconds."""
+
+    @property
+    def position(self) -> float: ...
+
+    @property
+    def velocity(self) -> float: ...
+
+
+class IdealActuator:
+    """Follows its reference exactly; the velocity is the reference's slope over the step."""
+
+    name = "ideal"
+
+    def __init__(self) -> None:
+        self.reset(0.0)
+
+    def reset(self, z0: float) -> None:
+        self._z, self._v = z0, 0.0
+
+    def step(self, dt: float, reference: float) -> None:
+        self._v = (reference - self._z) / dt
+        self._z = reference
+
+    @property
+    def position(self) -> float:
+        return self._z
+
+    @property
+    def velocity(self) -> float:
+        return self._v
+
+
+class SecondOrderActuator:
+    """Closed-loop position tracking ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` (optional velocity feed-forward).
+
+    ``z'' = wn^2 (r - z) + 2 zeta wn (ff r' - z')`` with ``r`` linear over each step and
+    ``ff`` the velocity feed-forward gain (0: a plain second-order lag). Discretised exactly
+    (first-order hold on ``r``). The defaults, 20 Hz and zeta = 0.7 without feed-forward,
+    give a low-frequency lag of 2 zeta / wn = 11 ms, the order of an industrial robot's
+    position loop.
+    """
+
+    name = "second-order"
+
+    def __init__(self, natural_frequency_hz: float = 20.0, damping_ratio: float = 0.7,
+                 velocity_feedforward: float = 0.0, dt: float = 0.001):
+        if natural_frequency_hz <= 0 or damping_ratio <= 0:
+            raise ValueError("natural frequency and damping ratio must be positive")
+        self.wn = 2.0 * math.pi * natural_frequency_hz
+        self.zeta = damping_ratio
+        self.ff = velocity_feedforward
+        self.dt = dt
+        wn, ze = self.wn, self.zeta
+        a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * ze * wn]])
+        # Inputs r and r' = (r1 - r0)/dt; both enter as a prescribed first-order-hold input.
+        bp = np.array([[0.0], [wn * wn]])
+        bh = np.array([[0.0], [2.0 * ze * wn * velocity_feedforward]])
+        st = LinearStepper(a, bp, bh, dt, "exact")
+        (p00, p01), (p10, p11) = st.phi
+        self._phi = (p00, p01, p10, p11)
+        self._g0 = (st.g[0][0, 0], st.g[0][1, 0])
+        self._g1 = (st.g[1][0, 0], st.g[1][1, 0])
+        self._gv = (st.h_held[0, 0], st.h_held[1, 0])
+        self.reset(0.0)
+
+    def reset(self, z0: float) -> None:
+        self._z, self._v, self._r = z0, 0.0, z0
+
+    def step(self, dt: float, reference: float) -> None:
+        if abs(dt - self.dt) > 1e-12:
+            raise ValueError(f"this actuator was discretised for dt = {self.dt} s")
+        r0, r1 = self._r, reference
+        rdot = (r1 - r0) / dt
+        p00, p01, p10, p11 = self._phi
+        z, v = self._z, self._v
+        self._z = p00 * z + p01 * v + self._g0[0] * r0 + self._g1[0] * r1 + self._gv[0] * rdot
+        self._v = p10 * z + p11 * v + self._g0[1] * r0 + self._g1[1] * r1 + self._gv[1] * rdot
+        self._r = r1
+
+    @property
+    def position(self) -> float:
+        return self._z
+
+    @property
+    def velocity(self) -> float:
+        return self._v
+
+
+ACTUATORS = ("ideal", "second-order")
+
+
+def make_actuator(name: str, dt: float, **options: float) -> Actuator:
+    """An actuator by name; ``options`` are its constructor's settings."""
+    if name == "ideal":
+        return IdealActuator()
+    if name == "second-order":
+        return SecondOrderActuator(dt=dt, **options)
+    raise ValueError(f"unknown actuator '{name}' (choose from {', '.join(ACTUATORS)})")

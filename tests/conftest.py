@@ -1,0 +1,19 @@
+from pathlib import Path
+
+import pytest
+
+from rthshil.scenario import Scenario, load_scenario
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture(scope="session")
+def table1() -> Scenario:
+    return load_scenario("kist-table1")
+
+
+@pytest.fixture(scope="session")
+def table1_reference(table1):
+    from rthshil.reference import reference_solution
+
+    return reference_solution(table1)
