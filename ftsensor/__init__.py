@@ -1,0 +1,1 @@
+"""Force/torque sensor on CAN: protocol codec, asyncio driver and a simulated sensor."""

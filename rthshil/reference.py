@@ -8,6 +8,7 @@ The contact makes the right-hand side non-smooth at ``y = 0``; the integration s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,9 +75,12 @@ def reference_solution(
     g = scenario.g
     kc, lam = sp.ground_stiffness_n_per_m, sp.ground_damping
 
+    zex0, half_a = scenario.zex0, 0.5 * scenario.excitation.amplitude_m
+    w = 2.0 * math.pi * scenario.excitation.frequency_hz
+
     def rhs(t: float, s: np.ndarray) -> np.ndarray:
         z, zd, y, yd = s
-        zex, zexd = scenario.base_motion(t)
+        zex, zexd = zex0 - half_a * (1.0 - math.cos(w * t)), -half_a * w * math.sin(w * t)
         f = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
         fc = max(0.0, -y * (kc - lam * yd)) if y < 0.0 else 0.0
         zdd = (

@@ -174,5 +174,5 @@ def print_progress(s: TrialSummary, stream=sys.stderr) -> None:
 
 def run_campaign(scenario: Scenario, transfer: TransferSettings, trials: int,
                  with_reference: bool = True, progress=None) -> CampaignResult:
-    ref = reference_solution(scenario, method="LSODA", rtol=1e-8, atol=1e-12) if with_reference else None
+    ref = reference_solution(scenario, method="LSODA", rtol=1e-8, atol=1e-10) if with_reference else None
     return VirtualExperiment(scenario, transfer).run(trials, ref, progress)
