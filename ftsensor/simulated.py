@@ -1,0 +1,218 @@
+"""A simulated CAN force/torque sensor that answers the real protocol.
+
+:class:`SimulatedSensor` is a device on a python-can bus: its own thread receives requests and
+answers them as the device would, so a real sensor can take its place with no change to the
+driver. The true wrench comes from ``wrench()`` (N, N m) at the instant the gauges are
+sampled; it becomes gauge counts through the inverse of a realistic, non-diagonal
+calibration matrix, plus per-gauge offset and noise, rounded to 16 bits and saturated at the
+ends. Timing: each reply leaves after the configured turnaround time plus the bit time of the
+request and reply frames at the configured bitrate (python-can's virtual bus itself has no
+bit timing). Faults can be injected: dropped replies, status error bits, a stuck gauge.
+
+Defaults model a 330 N / 30 N m sensor (the paper used a SCHUNK FTS 330/30) at 1 Mbit/s.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import can
+import numpy as np
+
+from . import protocol as p
+from .protocol import Op
+
+
+@dataclass
+class Faults:
+    """Fault injection, changeable while the sensor runs."""
+
+    drop_probability: float = 0.0  # of a gauge reply (both frames)
+    drop_every: int = 0  # drop every n-th gauge reply (0: never)
+    status_word: int = 0  # ORed into every gauge reply
+    stuck_gauge: int | None = None  # index 0..5 of a gauge that no longer changes
+    stuck_value: int | None = None  # its value (default: the value when it got stuck)
+
+
+def default_calibration(force_range_n: float = 330.0, torque_range_nm: float = 30.0,
+                        counts_per_force: int = 1_000_000, counts_per_torque: int = 1_000_000,
+                        seed: int = 7) -> np.ndarray:
+    """A plausible 6x6 calibration matrix: full scale near 30 000 counts, with cross-talk.
+
+    Real matrices are dense: every gauge responds to every load component. This one mixes
+    the gauges by ``I + 0.2 R`` (R uniform in [-1, 1], seeded) and scales each row so that the
+    rated load needs about 30 000 counts.
+    """
+    rng = np.random.default_rng(seed)
+    mix = np.eye(6) + 0.2 * rng.uniform(-1.0, 1.0, (6, 6))
+    scale = np.array([force_range_n * counts_per_force] * 3 + [torque_range_nm * counts_per_torque] * 3)
+    return (scale / 30_000.0)[:, None] * mix
+
+
+class SimulatedSensor:
+    """A simulated Net CAN OEM sensor on ``bus`` at ``base_id``. ``start()`` / ``stop()``."""
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        base_id: int = 0x20,
+        wrench: Callable[[], Sequence[float]] = lambda: (0.0,) * 6,
+        *,
+        serial: str = "FT33030S",
+        firmware: tuple[int, int, int] = (2, 1, 1503),
+        counts_per_force: int = 1_000_000,
+        counts_per_torque: int = 1_000_000,
+        calibration: np.ndarray | None = None,
+        force_unit: int = 2,
+        torque_unit: int = 3,
+        noise_counts: float = 2.0,
+        offset_counts: Sequence[float] | None = None,
+        turnaround_s: float = 100e-6,
+        bitrate: int = 1_000_000,
+        seed: int = 1,
+        faults: Faults | None = None,
+    ):
+        self.bus = bus
+        self.base_id = base_id
+        self.wrench = wrench
+        self.serial = serial
+        self.firmware = firmware
+        self.cpf, self.cpt = counts_per_force, counts_per_torque
+        self.matrix = (calibration if calibration is not None
+                       else default_calibration(counts_per_force=counts_per_force,
+                                                counts_per_torque=counts_per_torque))
+        self.force_unit, self.torque_unit = force_unit, torque_unit
+        f_si, t_si = p.unit_factors(force_unit, torque_unit)
+        self._si = np.array([f_si] * 3 + [t_si] * 3)
+        self._cpu = np.array([self.cpf] * 3 + [self.cpt] * 3, dtype=float)
+        self._gauge_from_load = np.linalg.inv(self.matrix)
+        self.noise = noise_counts
+        self.offset = np.array(offset_counts if offset_counts is not None else [120, -85, 40, 15, -60, 95], float)
+        self.turnaround = turnaround_s
+        self.bitrate = bitrate
+        self.faults = faults or Faults()
+        self.calibration_index = 0
+        self._rng = np.random.default_rng(seed)
+        self._thread: threading.Thread | None = None
+        self._running = threading.Event()
+        self._stuck: int | None = None
+        self.requests = 0
+        self.gauge_replies = 0
+        self.dropped = 0
+
+    # -- the device's physics -----------------------------------------------------------------
+    def gauges_for(self, wrench_si: Sequence[float]) -> np.ndarray:
+        """Gauge counts (int16, saturated) for a wrench in N and N m, with offset and noise."""
+        load_units = np.asarray(wrench_si, dtype=float) / self._si
+        ideal = self._gauge_from_load @ (load_units * self._cpu)
+        raw = ideal + self.offset + (self._rng.normal(0.0, self.noise, 6) if self.noise else 0.0)
+        g = np.clip(np.rint(raw), p.GAUGE_MIN, p.GAUGE_MAX).astype(int)
+        f = self.faults
+        if f.stuck_gauge is not None:
+            if self._stuck is None:
+                self._stuck = int(f.stuck_value if f.stuck_value is not None else g[f.stuck_gauge])
+            g[f.stuck_gauge] = self._stuck
+        else:
+            self._stuck = None
+        return g
+
+    # -- the device's protocol ----------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._running.set()
+        self._thread = threading.Thread(target=self._serve, name=f"sim-ft-{self.base_id:#x}", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    def __enter__(self) -> "SimulatedSensor":
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _serve(self) -> None:
+        while self._running.is_set():
+            msg = self.bus.recv(timeout=0.05)
+            if msg is None or msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame:
+                continue
+            base, op = p.split_id(msg.arbitration_id)
+            if base != self.base_id:
+                continue
+            t_rx = time.perf_counter()
+            reply_base = self.base_id  # an echo of 'set base ID' still leaves on the old ID
+            try:
+                replies = self._answer(op, bytes(msg.data))
+            except p.ProtocolError:
+                continue  # the device ignores requests it cannot parse
+            if not replies:
+                continue
+            # Bus time of the replies, then the device's turnaround since the request arrived.
+            bits = sum(p.frame_bits(len(d)) for _, d in replies)
+            self._sleep_until(t_rx + self.turnaround + bits / self.bitrate)
+            for rop, data in replies:
+                self.bus.send(can.Message(arbitration_id=p.can_id(reply_base, rop), data=data,
+                                          is_extended_id=False))
+
+    @staticmethod
+    def _sleep_until(deadline: float) -> None:
+        while True:
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                return
+            time.sleep(left if left > 2e-4 else 0)
+
+    def _answer(self, op: int, data: bytes) -> list[tuple[int, bytes]]:
+        self.requests += 1
+        if op == Op.GAUGES:
+            if data:
+                return []  # a response frame (same ID): not a request
+            self.gauge_replies += 1
+            f = self.faults
+            if (f.drop_every and self.gauge_replies % f.drop_every == 0) or (
+                f.drop_probability and self._rng.random() < f.drop_probability
+            ):
+                self.dropped += 1
+                return []
+            gauges = self.gauges_for(self.wrench())
+            status = f.status_word
+            if status:
+                status |= 1 << 15
+            a, b = p.encode_gauges(status, gauges)
+            return [(Op.GAUGES, a), (Op.GAUGES_2, b)]
+        if op == Op.MATRIX_ROW:
+            if len(data) != 1 or data[0] > 5:
+                return []
+            a, b, c = p.encode_matrix_row(self.matrix[data[0]])
+            return [(Op.MATRIX_ROW, a), (Op.MATRIX_COLS_23, b), (Op.MATRIX_COLS_45, c)]
+        if data and op in (Op.SERIAL, Op.COUNTS_PER_UNIT, Op.UNIT_CODES, Op.FIRMWARE, Op.RESET):
+            return []  # responses on the bus carry data; requests for these carry none
+        if op == Op.SERIAL:
+            return [(Op.SERIAL, p.encode_serial(self.serial))]
+        if op == Op.COUNTS_PER_UNIT:
+            return [(Op.COUNTS_PER_UNIT, p.encode_counts(self.cpf, self.cpt))]
+        if op == Op.UNIT_CODES:
+            return [(Op.UNIT_CODES, p.encode_units(self.force_unit, self.torque_unit))]
+        if op == Op.FIRMWARE:
+            return [(Op.FIRMWARE, p.encode_firmware(*self.firmware))]
+        if op == Op.SET_CALIBRATION and len(data) == 1 and data[0] <= 15:
+            self.calibration_index = data[0]
+            return [(Op.SET_CALIBRATION, bytes([data[0]]))]
+        if op == Op.ADC_DIAGNOSTICS and len(data) == 1:
+            return [(Op.ADC_DIAGNOSTICS, p.encode_u16(2048 + data[0]))]
+        if op == Op.SET_BAUD and len(data) == 1 and data[0] in p.BAUD_DIVISORS:
+            return [(Op.SET_BAUD, bytes([data[0]]))]  # effective after a power cycle
+        if op == Op.SET_BASE_ID and len(data) == 1 and data[0] <= 0x7F:
+            reply = [(Op.SET_BASE_ID, bytes([data[0]]))]
+            self.base_id = data[0]  # replies after this one use the new ID
+            return reply
+        return []  # reset (no reply) and anything unknown

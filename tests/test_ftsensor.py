@@ -1,0 +1,188 @@
+"""ftsensor: codec, an independent client against the simulated sensor, driver flags and counters."""
+
+import asyncio
+import json
+import struct
+
+import can
+import numpy as np
+import pytest
+
+from ftsensor import Faults, FTSensor, SampleFlag, SimulatedSensor
+from ftsensor import protocol as p
+from ftsensor.cli import main as ftsensor_main
+
+
+def test_ids_status_bits_units_and_frame_bits():
+    assert p.can_id(0x20, p.Op.GAUGES) == 0x200 and p.can_id(0x20, p.Op.FIRMWARE) == 0x20F
+    assert p.split_id(0x207) == (0x20, 7)
+    with pytest.raises(p.ProtocolError):
+        p.can_id(0x80, 0)
+    # bit 0 is the least significant bit of the big-endian word
+    assert p.decode_status(0x0001) == ["watchdog_reset"]
+    assert p.decode_status(0x8040) == ["bad_active_calibration", "any_error"]
+    assert p.unit_factors(1, 2) == pytest.approx((4.4482216, 1.3558179))
+    with pytest.raises(p.ProtocolError):
+        p.unit_factors(9, 3)
+    assert p.frame_bits(0) == 47 + 8 and p.frame_bits(8) > 111
+
+
+def test_codec_round_trips_and_rejects_wrong_lengths():
+    g = [1, -2, 32767, -32768, 5, 6]
+    a, b = p.encode_gauges(0x8001, g)
+    assert len(a) == 8 and len(b) == 6
+    assert a[:2] == b"\x80\x01"  # status first, big-endian
+    assert p.decode_gauges(a, b) == (0x8001, tuple(g))
+    row = np.array([1.5, -2.25, 3.0, 4.0, -5.5, 6.125])
+    assert p.decode_matrix_row(*p.encode_matrix_row(row)) == pytest.approx(tuple(row))
+    assert p.decode_counts(p.encode_counts(1_000_000, 2_000)) == (1_000_000, 2_000)
+    assert p.decode_firmware(p.encode_firmware(2, 1, 1503)) == (2, 1, 1503)
+    assert p.decode_serial(p.encode_serial("FT1234")) == "FT1234"
+    assert p.decode_units(p.encode_units(2, 3)) == (2, 3)
+    with pytest.raises(p.ProtocolError, match="expected 8"):
+        p.decode_gauges(a[:7], b)
+    with pytest.raises(p.ProtocolError):
+        p.request(p.Op.MATRIX_ROW, 6)
+    with pytest.raises(p.ProtocolError):
+        p.request(p.Op.SET_BAUD, 2)
+    assert p.request(p.Op.MATRIX_ROW, 5) == b"\x05" and p.request(p.Op.GAUGES) == b""
+
+
+WRENCH = (12.5, -30.0, 150.0, 2.5, -1.25, 0.75)
+
+
+def _bus_pair(name):
+    return can.Bus(interface="virtual", channel=name), can.Bus(interface="virtual", channel=name)
+
+
+def test_an_independent_client_reads_the_simulated_sensor():
+    """A client written only from the published protocol: raw frames and struct."""
+    client, dev_bus = _bus_pair("independent")
+    sim = SimulatedSensor(dev_bus, 0x21, wrench=lambda: WRENCH, noise_counts=0.0, offset_counts=[0] * 6)
+    sim.start()
+    try:
+        def ask(op, data=b"", replies=1):
+            client.send(can.Message(arbitration_id=(0x21 << 4) | op, data=data, is_extended_id=False))
+            out = {}
+            while len(out) < replies:
+                m = client.recv(timeout=1.0)
+                assert m is not None, "no reply"
+                out[m.arbitration_id & 0xF] = bytes(m.data)
+            return out
+
+        assert ask(0x5)[0x5].rstrip(b"\0") == b"FT33030S"
+        cpf, cpt = struct.unpack(">II", ask(0x7)[0x7])
+        assert ask(0x8)[0x8] == bytes([2, 3])  # N and N m
+        matrix = []
+        for r in range(6):
+            rep = ask(0x2, bytes([r]), replies=3)
+            matrix.append(struct.unpack(">ff", rep[2]) + struct.unpack(">ff", rep[3]) + struct.unpack(">ff", rep[4]))
+        rep = ask(0x0, replies=2)
+        status, g0, g2, g4 = struct.unpack(">Hhhh", rep[0])
+        g1, g3, g5 = struct.unpack(">hhh", rep[1])
+        assert status == 0
+        gauges = np.array([g0, g1, g2, g3, g4, g5], float)
+        ft = np.array(matrix) @ gauges / np.array([cpf] * 3 + [cpt] * 3)
+        # within quantisation: half a count on every gauge through the (float32) matrix
+        q = 0.5 * np.abs(np.array(matrix)).sum(axis=1) / np.array([cpf] * 3 + [cpt] * 3)
+        assert np.all(np.abs(ft - WRENCH) <= q + 1e-6 * np.abs(WRENCH))
+        assert np.count_nonzero(np.array(matrix) - np.diag(np.diag(matrix))) == 30  # non-diagonal
+    finally:
+        sim.stop()
+        client.shutdown()
+        dev_bus.shutdown()
+
+
+async def _with_sensor(name, sim_kwargs, body, **drv):
+    bus, dev_bus = _bus_pair(name)
+    sim = SimulatedSensor(dev_bus, **sim_kwargs)
+    sim.start()
+    sensor = FTSensor(bus, **drv)
+    try:
+        await sensor.start(poll=False)
+        return await body(sensor, sim)
+    finally:
+        await sensor.stop()
+        sim.stop()
+        bus.shutdown()
+        dev_bus.shutdown()
+
+
+async def test_driver_reads_identity_tares_and_recovers_the_wrench():
+    load = {"w": (0.0,) * 6}
+
+    async def body(sensor, sim):
+        ident = sensor.identity
+        assert ident.serial == "FT33030S" and ident.counts_per_force == 1_000_000
+        assert np.allclose(np.array(ident.matrix), sim.matrix, rtol=1e-6)
+        raw = await sensor.poll()
+        assert np.max(np.abs(raw.wrench)) > 0.5  # the gauge offsets before tare
+        await sensor.tare(50)
+        assert sensor.bias == pytest.approx(sim.offset, abs=1.0)
+        load["w"] = WRENCH
+        s = await sensor.poll()
+        assert s.valid and s.latency_s > 0
+        assert np.allclose(s.wrench, WRENCH, atol=0.1)
+        return s
+
+    await _with_sensor("identity", {"wrench": lambda: load["w"], "noise_counts": 0.0}, body)
+
+
+async def test_dropped_replies_are_invalid_samples_and_counted_timeouts():
+    async def body(sensor, sim):
+        sensor.start_polling()
+        await asyncio.sleep(0.5)
+        return sensor
+
+    sensor = await _with_sensor("drops", {"faults": Faults(drop_every=10)}, body)
+    c = sensor.counters
+    assert c["polls"] > 300 and c["timeouts"] >= c["polls"] // 12
+    bad = [s for s in sensor.samples() if s.flags & SampleFlag.TIMEOUT]
+    assert bad and all(np.isnan(s.wrench).all() for s in bad)  # never a silent zero
+
+
+async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
+    faults = Faults()
+
+    async def body(sensor, sim):
+        assert (await sensor.poll()).valid
+        faults.status_word = 1 << 4  # supply voltage high
+        s = await sensor.poll()
+        assert s.flags & SampleFlag.STATUS_ERROR and p.decode_status(s.status)[-1] == "any_error"
+        faults.status_word = 0
+        sim.wrench = lambda: (5000.0, 0, 0, 0, 0, 0)  # far beyond the 330 N range
+        s = await sensor.poll()
+        assert s.flags & SampleFlag.SATURATED and np.isnan(s.wrench[0])
+        sim.wrench = lambda: (0.0,) * 6
+        faults.stuck_gauge = 2
+        for _ in range(12):
+            s = await sensor.poll()
+        assert s.flags & SampleFlag.STUCK_GAUGE
+        return sensor
+
+    sensor = await _with_sensor("faults", {"faults": faults}, body, stuck_after=10)
+    c = sensor.counters
+    assert c["status_errors"] == 1 and c["saturated"] == 1 and c["stuck_gauge"] >= 1
+
+
+async def test_a_missing_sensor_is_a_clear_timeout():
+    bus = can.Bus(interface="virtual", channel="nobody")
+    sensor = FTSensor(bus, identity_timeout_s=0.05)
+    try:
+        with pytest.raises(TimeoutError, match="no reply to SERIAL"):
+            await sensor.start()
+    finally:
+        bus.shutdown()
+
+
+def test_probe_with_a_simulated_sensor_sustains_1khz(tmp_path):
+    out = tmp_path / "probe.json"
+    assert ftsensor_main(["probe", "--interface", "virtual", "--channel", "probe-test", "--simulate",
+                          "--seconds", "1", "--tare", "20", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["identity"]["serial"] == "FT33030S"
+    assert d["rate_hz"] >= 950.0
+    assert d["invalid_samples"] <= 0.02 * d["samples"]
+    # the simulated sensor carries a constant 30 N: tare under it zeroes it
+    assert d["mean_wrench"]["Fz_n"] == pytest.approx(0.0, abs=0.2)
+    assert {"p50_us", "p99_us"} <= set(d["latency"])
