@@ -20,7 +20,7 @@ substructure by a user's n-DOF linear model.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -217,24 +217,6 @@ class Scenario:
         from .substructure import numerical_substructure
 
         return numerical_substructure(self).base_height_for(self.z0, self.static_interface_force_n)
-
-    def with_overrides(self, **changes: object) -> "Scenario":
-        """A copy with dotted-path overrides, e.g. ``{'ilc.lp': 0.3}``."""
-        return _replace_dotted(self, changes)
-
-
-def _replace_dotted(obj: object, changes: dict[str, object]) -> object:
-    direct: dict[str, object] = {}
-    nested: dict[str, dict[str, object]] = {}
-    for key, value in changes.items():
-        head, _, rest = key.partition(".")
-        if rest:
-            nested.setdefault(head, {})[rest] = value
-        else:
-            direct[head] = value
-    for head, sub in nested.items():
-        direct[head] = _replace_dotted(getattr(obj, head), sub)
-    return replace(obj, **direct)  # type: ignore[type-var]
 
 
 BUILTIN = ("kist-table1", "kist-table2")

@@ -38,11 +38,10 @@ class TransportDelay:
         self._cap = capacity
         self.reset(0.0)
 
-    def reset(self, x0: float, t0: float = -math.inf) -> None:
+    def reset(self, x0: float) -> None:
         """Empty the line; its output is ``x0`` until samples say otherwise."""
         self._n = 0  # samples pushed
         self._x0 = x0
-        self._t0 = t0
         self._i = 0  # search hint: index of the newest sample at or before the last query
 
     def push(self, t: float, x: float) -> None:

@@ -142,8 +142,10 @@ class VirtualExperiment:
         summaries: list[TrialSummary] = []
         first = last = None
         diverged = False
+        steps = 0
         for j in range(1, trials + 1):
             rec = self.run_trial()
+            steps += rec.steps_done
             first = first or rec
             last = rec
             dev = float(np.max(np.abs(rec.z_cycle[: rec.cycles_done] - self.loop.z0)))
@@ -159,7 +161,7 @@ class VirtualExperiment:
         assert first is not None and last is not None
         return CampaignResult(
             self.scenario.name, self.transfer, summaries, last, first, reference,
-            simulated_s=sum(r.cycles_done - 1 for r in (last,)) * 0 + len(summaries) * self.scenario.excitation.period_s,
+            simulated_s=steps * self.dt,
             wall_s=time.perf_counter() - t_wall, diverged=diverged,
         )
 
