@@ -113,6 +113,8 @@ class FTSensor:
         self._pending: tuple[dict[int, bytes | None], asyncio.Future] | None = None
         self._new_sample = asyncio.Event()
         self._polling = False
+        self._gauge_request = can.Message(arbitration_id=p.can_id(base_id, Op.GAUGES), data=b"",
+                                          is_extended_id=False)
 
     # -- life cycle ----------------------------------------------------------------------------
     async def start(self, poll: bool = True) -> Identity:
@@ -171,8 +173,11 @@ class FTSensor:
             ids = {p.can_id(self.base_id, r): None for r in reply_ops}
             fut: asyncio.Future = asyncio.get_running_loop().create_future()
             self._pending = (ids, fut)
-            msg = can.Message(arbitration_id=p.can_id(self.base_id, op), data=p.request(op, arg),
-                              is_extended_id=False)
+            if op is Op.GAUGES:  # the 1 kHz request: built once (python-can copies on send)
+                msg = self._gauge_request
+            else:
+                msg = can.Message(arbitration_id=p.can_id(self.base_id, op), data=p.request(op, arg),
+                                  is_extended_id=False)
             t_send = self.clock()
             try:
                 self.bus.send(msg)

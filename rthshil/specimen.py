@@ -42,15 +42,6 @@ class Specimen:
         self.zp = self.y + self.rest + self.m * self.g / self.k
         self.zpdot = 0.0
 
-    def accel(self, y: float, v: float, zp: float, zpd: float) -> float:
-        """yddot (m/s^2) for state (y, v) and interface motion (zp, zpd)."""
-        f = self.k * (zp - y - self.rest) + self.d * (zpd - v)
-        if y < 0.0:
-            fc = -y * (self.kc - self.lam * v)
-            if fc > 0.0:
-                f += fc
-        return f / self.m - self.g
-
     def ground_force(self) -> float:
         """Contact force Fc (N) at the present state."""
         if self.y >= 0.0:
@@ -70,7 +61,7 @@ class Specimen:
         """Advance ``dt`` (s) while the interface moves linearly to ``zp1``/``zpdot1``.
 
         Returns the interface force F (N) at the end of the step. Classic RK4 with the
-        right-hand side of :meth:`accel` written out in floats: it runs up to 32 times per
+        right-hand side (module docstring) written out in floats: it runs up to 32 times per
         1 ms step on the hot path.
         """
         y, v = self.y, self.ydot

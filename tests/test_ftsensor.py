@@ -165,6 +165,16 @@ async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
     assert c["status_errors"] == 1 and c["saturated"] == 1 and c["stuck_gauge"] >= 1
 
 
+async def test_calibration_select_and_adc_diagnostics():
+    async def body(sensor, sim):
+        await sensor.set_calibration(3)
+        assert sim.calibration_index == 3 and sensor.identity.serial == "FT33030S"
+        assert await sensor.adc_diagnostic(2) == 2050  # the simulator's diagnostic value
+        return sensor
+
+    await _with_sensor("calib", {}, body)
+
+
 async def test_a_missing_sensor_is_a_clear_timeout():
     bus = can.Bus(interface="virtual", channel="nobody")
     sensor = FTSensor(bus, identity_timeout_s=0.05)
