@@ -98,28 +98,41 @@ def _sweep_entries(text: str) -> list[tuple[float, float | None]]:
 
 
 def cmd_virtual(args: argparse.Namespace) -> int:
+    from .transfer import ACTUATORS
     from .virtual import TransferSettings, print_progress, run_campaign
 
     t_start = time.perf_counter()
     scenario = _scenario_from_args(args)
-    options = {}
-    if args.actuator == "second-order":
-        options = {"natural_frequency_hz": args.wn_hz, "damping_ratio": args.zeta}
+    actuators = [a.strip() for a in args.actuator.split(",") if a.strip()]
+    for name in actuators:
+        if name not in ACTUATORS:
+            raise ConfigError(f"unknown actuator '{name}' (choose from {', '.join(ACTUATORS)})")
     runs: list[tuple[str, Any]] = []
     entries = _sweep_entries(args.sweep_delays) if args.sweep_delays else [(args.delay_ms, None)]
     progress = None if args.quiet else print_progress
-    for delay_ms, cut in entries:
-        sc = scenario
-        label = f"tau = {delay_ms:g} ms"
-        if cut is not None:
-            sc = apply_overrides(scenario, {"ilc.q": "lowpass", "ilc.q_cut_hz": cut})
-            label += f", fQ,cut = {cut:g} Hz"
-        elif sc.ilc.q == "lowpass":
-            label += f", fQ,cut = {sc.ilc.q_cut_hz:g} Hz"
-        transfer = TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, args.actuator, options)
-        if progress and len(entries) > 1:
-            print(f"-- {label}", file=sys.stderr)
-        runs.append((label, run_campaign(sc, transfer, args.trials, progress=progress)))
+    for actuator in actuators:
+        options: dict[str, Any] = {}
+        if actuator == "second-order":
+            options = {"natural_frequency_hz": args.wn_hz, "damping_ratio": args.zeta}
+        elif actuator in ("kr16", "irb120"):
+            options = {"motion_model": args.motion_model}
+        for delay_ms, cut in entries:
+            sc = scenario
+            label = f"tau = {delay_ms:g} ms"
+            if cut is not None:
+                sc = apply_overrides(scenario, {"ilc.q": "lowpass", "ilc.q_cut_hz": cut})
+                label += f", fQ,cut = {cut:g} Hz"
+            elif sc.ilc.q == "lowpass":
+                label += f", fQ,cut = {sc.ilc.q_cut_hz:g} Hz"
+            if len(actuators) > 1:
+                label = f"{actuator}, {label}"
+            transfer = TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, actuator, options)
+            if progress and len(entries) * len(actuators) > 1:
+                print(f"-- {label}", file=sys.stderr)
+            result = run_campaign(sc, transfer, args.trials, progress=progress)
+            if result.fault:
+                print(f"rthshil: {label}: {result.fault}", file=sys.stderr)
+            runs.append((label, result))
     wall = time.perf_counter() - t_start
     results = [r.as_dict() | {"label": label} for label, r in runs]
     simulated = sum(r["simulated_s"] for r in results)
@@ -127,6 +140,8 @@ def cmd_virtual(args: argparse.Namespace) -> int:
         out = results[0]
     else:
         out = {"scenario": scenario.name, "sweep": results}
+    if args.motion_model and any(a in ("kr16", "irb120") for a in actuators):
+        out["motion_model"] = args.motion_model
     out["simulated_s"] = simulated
     out["wall_s"] = wall
     out["realtime_factor"] = simulated / wall if wall > 0 else None
@@ -136,10 +151,11 @@ def cmd_virtual(args: argparse.Namespace) -> int:
         d = Path(args.plots)
         d.mkdir(parents=True, exist_ok=True)
         label0, first = runs[0]
+        fig = "fig6" if len(actuators) > 1 else "fig5"  # the paper's figure these reproduce
         out["plots"] = [
             str(plots.fig4(first, first.reference, d / "fig4_interface.png")),
-            str(plots.fig5b(runs, d / "fig5b_convergence.png")),
-            str(plots.tracking_error(runs, d / "fig5a_tracking_error.png")),
+            str(plots.fig5b(runs, d / f"{fig}b_convergence.png")),
+            str(plots.tracking_error(runs, d / f"{fig}a_tracking_error.png")),
         ]
     _write_json(args.json, out)
     if not args.json or args.json == "-":
@@ -182,9 +198,32 @@ def dump_toml(data: dict[str, Any], prefix: str = "") -> str:
     return text
 
 
+def bench_actuators(steps: int = 4000) -> list[dict[str, Any]]:
+    """Cost (us) of one 1 kHz actuator step, per actuator and motion model, on a 0.25 Hz heave."""
+    import math
+
+    from .transfer import make_actuator
+
+    cases = [("ideal", {}), ("second-order", {}), ("stewart", {})]
+    cases += [(arm, {"motion_model": m}) for arm in ("kr16", "irb120") for m in ("independent", "pd", "computed-torque")]
+    out = []
+    for name, opts in cases:
+        act = make_actuator(name, 0.001, **opts)
+        act.reset(0.1)
+        refs = [0.1 - 0.005 * (1.0 - math.cos(2.0 * math.pi * 0.25 * k * 0.001)) for k in range(1, steps + 1)]
+        t0 = time.perf_counter()
+        for r in refs:
+            act.step(0.001, r)
+        cost = (time.perf_counter() - t0) / steps * 1e6
+        out.append({"actuator": name, **opts, "us_per_step": cost})
+    return out
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
-    if args.what != "virtual":
-        raise ConfigError(f"unknown benchmark '{args.what}'")
+    if args.what == "actuators":
+        _write_json(args.json, {"benchmark": "one 1 kHz actuator step (us), 4000 steps of a 0.25 Hz heave",
+                                "results": bench_actuators()})
+        return 0
     cmd = [sys.executable, "-m", "rthshil", "virtual", "--scenario", args.scenario,
            "--actuator", args.actuator, "--delay-ms", str(args.delay_ms), "--trials", str(args.trials),
            "--quiet", "--json", "-"]
@@ -209,7 +248,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         "realtime_factor": best["simulated_s"] / best["process_wall_s"],
         "realtime_factor_excluding_startup": best["simulated_s"] / best["in_process_wall_s"],
         "runs": runs,
-        "target_realtime_factor": 50,
+        "target_realtime_factor": 20 if args.actuator in ("kr16", "irb120", "stewart") else 50,
     })
     return 0
 
@@ -240,7 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("virtual", help="virtual RTHS experiment: trials of ILC + NPC")
     _add_scenario_args(p)
-    p.add_argument("--actuator", default="second-order", choices=ACTUATORS)
+    p.add_argument("--actuator", default="second-order",
+                   help=f"one of {', '.join(ACTUATORS)}, or a comma list to compare (Fig. 6)")
+    p.add_argument("--motion-model", default="independent", choices=("independent", "pd", "computed-torque"),
+                   help="joint-space motion model of the kr16 and irb120 arms")
     p.add_argument("--delay-ms", type=float, default=10.0, help="tau on each side (total 2 tau)")
     p.add_argument("--trials", type=int, default=20)
     p.add_argument("--lp", type=float, help="ILC learning gain Lp")
@@ -268,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_scenario)
 
     p = sub.add_parser("bench", help="benchmarks that print JSON")
-    p.add_argument("what", choices=("virtual",))
+    p.add_argument("what", choices=("virtual", "actuators"))
     p.add_argument("--scenario", default="kist-table1")
     p.add_argument("--actuator", default="second-order")
     p.add_argument("--delay-ms", type=float, default=10.0)

@@ -62,6 +62,17 @@ class TrialRecord:
         e = self.e_track[: self.cycles_done]
         return float(np.sqrt(np.mean(e * e)) / np.max(np.abs(self.z_cycle[: self.cycles_done])))
 
+    def e_rms_by_direction(self) -> tuple[float, float]:
+        """RMS(e_track) (m) while the interface moves down, and while it moves up."""
+        c = self.cycles_done
+        if c < 3:
+            return float("nan"), float("nan")
+        v = np.gradient(self.z_cycle[:c])
+        e = self.e_track[:c]
+        down, up = e[v < 0], e[v > 0]
+        rms = lambda x: float(np.sqrt(np.mean(x * x))) if x.size else float("nan")  # noqa: E731
+        return rms(down), rms(up)
+
     def e_max(self) -> float:
         return float(np.max(np.abs(self.e_track[: self.cycles_done])))
 

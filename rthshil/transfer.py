@@ -72,6 +72,10 @@ class TransportDelay:
         return xa + (xb - xa) * (ts - ta) / (tb - ta)
 
 
+class LimitViolation(RuntimeError):
+    """An actuator asked to go where it cannot (no inverse kinematics, a joint limit)."""
+
+
 class Actuator(Protocol):
     """What the virtual experiment (and later the emulator) needs of an actuator."""
 
@@ -170,13 +174,24 @@ class SecondOrderActuator:
         return self._v
 
 
-ACTUATORS = ("ideal", "second-order")
+ACTUATORS = ("ideal", "second-order", "kr16", "irb120", "stewart")
 
 
-def make_actuator(name: str, dt: float, **options: float) -> Actuator:
-    """An actuator by name; ``options`` are its constructor's settings."""
+def make_actuator(name: str, dt: float, **options) -> Actuator:
+    """An actuator by name; ``options`` are its constructor's settings.
+
+    The arms (``kr16``, ``irb120``; option ``motion_model``) load Pinocchio on first use.
+    """
     if name == "ideal":
         return IdealActuator()
     if name == "second-order":
         return SecondOrderActuator(dt=dt, **options)
+    if name in ("kr16", "irb120"):
+        from .robot_arm import ArmActuator
+
+        return ArmActuator(name, dt, **options)
+    if name == "stewart":
+        from .stewart import StewartActuator
+
+        return StewartActuator(dt, **options)
     raise ValueError(f"unknown actuator '{name}' (choose from {', '.join(ACTUATORS)})")

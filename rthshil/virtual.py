@@ -21,7 +21,7 @@ from .hybrid import HybridLoop, TrialRecord
 from .reference import ReferenceSolution, reference_solution
 from .scenario import Scenario
 from .specimen import Specimen
-from .transfer import Actuator, TransportDelay, make_actuator
+from .transfer import Actuator, LimitViolation, TransportDelay, make_actuator
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,8 @@ class TrialSummary:
     npc_energy_j: float
     max_abs_deviation_m: float
     stable: bool
+    e_rms_moving_down_m: float = float("nan")
+    e_rms_moving_up_m: float = float("nan")
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -59,6 +61,8 @@ class CampaignResult:
     simulated_s: float
     wall_s: float
     diverged: bool
+    fault: str | None = None
+    limit_violations: int = 0
 
     def fidelity(self) -> dict[str, float]:
         """The final trial against the reference: z'meas vs z_ref, F'ad vs F_ref (RMS)."""
@@ -82,6 +86,8 @@ class CampaignResult:
             "post_delay_ms": self.transfer.post_delay_s * 1e3,
             "trials": [t.as_dict() for t in self.trials],
             "diverged": self.diverged,
+            "fault": self.fault,
+            "actuator_limit_violations": self.limit_violations,
             "simulated_s": self.simulated_s,
             "wall_s": self.wall_s,
         }
@@ -103,6 +109,7 @@ class VirtualExperiment:
         self.pre = TransportDelay(transfer.pre_delay_s)
         self.post = TransportDelay(transfer.post_delay_s)
         self.divergence_limit = divergence_limit_m
+        self.fault: str | None = None
 
     def run_trial(self) -> TrialRecord:
         sc, loop, act, spec = self.scenario, self.loop, self.actuator, self.specimen
@@ -121,14 +128,18 @@ class VirtualExperiment:
         pre.push(0.0, zad)
         step = 0
         for _ in range(sc.trial_cycles):
-            for j in range(every):
-                forces[j] = spec.force  # ideal sensor, sampled at the step's start
-                step += 1
-                t = step * dt
-                act.step(dt, pre.value(t))
-                zp = act.position
-                spec.step(dt, zp, act.velocity)
-                post.push(t, zp)
+            try:
+                for j in range(every):
+                    forces[j] = spec.force  # ideal sensor, sampled at the step's start
+                    step += 1
+                    t = step * dt
+                    act.step(dt, pre.value(t))
+                    zp = act.position
+                    spec.step(dt, zp, act.velocity)
+                    post.push(t, zp)
+            except LimitViolation as exc:  # the robot cannot go there: end the trial, say why
+                self.fault = str(exc)
+                break
             z_meas = post.value(t)
             zad = loop.cycle(z_meas, forces)
             pre.push(t, zad)
@@ -150,8 +161,10 @@ class VirtualExperiment:
             last = rec
             dev = float(np.max(np.abs(rec.z_cycle[: rec.cycles_done] - self.loop.z0)))
             stable = rec.cycles_done == self.loop.cycles and math.isfinite(dev)
+            stable = stable and self.fault is None
+            down, up = rec.e_rms_by_direction()
             s = TrialSummary(j, rec.e_rms_rel(), rec.e_max(), rec.npc_max_force(),
-                             rec.npc_energy(self.dt), dev, stable)
+                             rec.npc_energy(self.dt), dev, stable, down, up)
             summaries.append(s)
             if progress:
                 progress(s)
@@ -162,7 +175,8 @@ class VirtualExperiment:
         return CampaignResult(
             self.scenario.name, self.transfer, summaries, last, first, reference,
             simulated_s=steps * self.dt,
-            wall_s=time.perf_counter() - t_wall, diverged=diverged,
+            wall_s=time.perf_counter() - t_wall, diverged=diverged, fault=self.fault,
+            limit_violations=getattr(self.actuator, "limit_violations", 0),
         )
 
 
