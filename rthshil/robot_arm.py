@@ -50,8 +50,7 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 
-from .integrators import LinearStepper
-from .transfer import LimitViolation
+from .transfer import InterfaceMotion, LimitViolation, servo_coefficients
 
 log = logging.getLogger("rthshil.robot")
 
@@ -115,7 +114,7 @@ def start_pose(name: str) -> np.ndarray:
     return q
 
 
-class ArmActuator:
+class ArmActuator(InterfaceMotion):
     """An arm moving the specimen vertically; ``position``/``velocity`` of the interface."""
 
     def __init__(self, name: str, dt: float, motion_model: str = "independent",
@@ -145,7 +144,7 @@ class ArmActuator:
         self.window = max(1, round(command_period_s / dt))
         self.limit_violations = 0
         if motion_model == "independent":
-            self._coef = _independent_matrices(self.wn, self.zeta, dt)
+            self._coef = servo_coefficients(self.wn, self.zeta, dt)
         self._folded: tuple | None = None
         self.reset(0.0)
 
@@ -160,14 +159,6 @@ class ArmActuator:
         self._k = 0
         self._z = z0
         self._v = 0.0
-
-    @property
-    def position(self) -> float:
-        return self._z
-
-    @property
-    def velocity(self) -> float:
-        return self._v
 
     # -- one 1 kHz step ------------------------------------------------------------------------
     def joint_reference(self, z_ref: float) -> np.ndarray:
@@ -263,15 +254,3 @@ class ArmActuator:
             log.warning("%s: joint %s limit reached (%s); reference clipped", self.name, kind,
                         np.array2string(values, precision=3))
         self.limit_violations += 1
-
-
-def _independent_matrices(wn: float, zeta: float, dt: float):
-    """Exact step of ``qdd = qdd_ref + wn^2 (q_ref - q) + 2 zeta wn (qd_ref - qd)``.
-
-    ``q_ref`` moves linearly over the step (first-order hold), ``qd_ref`` and ``qdd_ref`` are
-    held. Same for every joint, so the scalars apply to all six at once.
-    """
-    st = LinearStepper(np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]]), np.array([[0.0], [wn * wn]]),
-                       np.array([[0.0, 0.0], [2.0 * zeta * wn, 1.0]]), dt, "exact")
-    phi = tuple(st.phi.ravel())
-    return phi, st.g[0][:, 0], st.g[1][:, 0], st.h_held[:, 0], st.h_held[:, 1]

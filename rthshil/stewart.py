@@ -21,10 +21,10 @@ import math
 
 import numpy as np
 
-from .robot_arm import _independent_matrices
+from .transfer import InterfaceMotion, servo_coefficients
 
 
-class StewartActuator:
+class StewartActuator(InterfaceMotion):
     name = "stewart"
 
     def __init__(self, dt: float, leg_offset_m: float = 0.25, nominal_height_m: float = 0.55,
@@ -34,7 +34,7 @@ class StewartActuator:
         self.dt = dt
         self.d = leg_offset_m
         self.h0 = nominal_height_m
-        self._coef = _independent_matrices(2.0 * math.pi * bandwidth_hz, damping_ratio, dt)
+        self._coef = servo_coefficients(2.0 * math.pi * bandwidth_hz, damping_ratio, dt)
         self.reset(0.0)
 
     def leg_length(self, z: float) -> float:
@@ -66,11 +66,3 @@ class StewartActuator:
         self._z = self.heave(self.legs)
         h = self._z - self.z0 + self.h0
         self._v = float(np.mean(self.legs * self.legs_dot)) / h  # dh/dt = L Ld / h
-
-    @property
-    def position(self) -> float:
-        return self._z
-
-    @property
-    def velocity(self) -> float:
-        return self._v

@@ -94,7 +94,22 @@ class Actuator(Protocol):
     def velocity(self) -> float: ...
 
 
-class IdealActuator:
+class InterfaceMotion:
+    """Base of the actuators: the interface position ``_z`` (m) and velocity ``_v`` (m/s) they keep."""
+
+    _z: float = 0.0
+    _v: float = 0.0
+
+    @property
+    def position(self) -> float:
+        return self._z
+
+    @property
+    def velocity(self) -> float:
+        return self._v
+
+
+class IdealActuator(InterfaceMotion):
     """Follows its reference exactly; the velocity is the reference's slope over the step."""
 
     name = "ideal"
@@ -109,16 +124,8 @@ class IdealActuator:
         self._v = (reference - self._z) / dt
         self._z = reference
 
-    @property
-    def position(self) -> float:
-        return self._z
 
-    @property
-    def velocity(self) -> float:
-        return self._v
-
-
-class SecondOrderActuator:
+class SecondOrderActuator(InterfaceMotion):
     """Closed-loop position tracking ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` (optional velocity feed-forward).
 
     ``z'' = wn^2 (r - z) + 2 zeta wn (ff r' - z')`` with ``r`` linear over each step and
@@ -165,13 +172,17 @@ class SecondOrderActuator:
         self._v = p10 * z + p11 * v + self._g0[1] * r0 + self._g1[1] * r1 + self._gv[1] * rdot
         self._r = r1
 
-    @property
-    def position(self) -> float:
-        return self._z
 
-    @property
-    def velocity(self) -> float:
-        return self._v
+def servo_coefficients(wn: float, zeta: float, dt: float):
+    """Exact step of ``qdd = qdd_ref + wn^2 (q_ref - q) + 2 zeta wn (qd_ref - qd)``.
+
+    ``q_ref`` moves linearly over the step (first-order hold), ``qd_ref`` and ``qdd_ref`` are
+    held. Same for every joint, so the scalars apply to all six at once.
+    """
+    st = LinearStepper(np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]]), np.array([[0.0], [wn * wn]]),
+                       np.array([[0.0, 0.0], [2.0 * zeta * wn, 1.0]]), dt, "exact")
+    phi = tuple(st.phi.ravel())
+    return phi, st.g[0][:, 0], st.g[1][:, 0], st.h_held[:, 0], st.h_held[:, 1]
 
 
 ACTUATORS = ("ideal", "second-order", "kr16", "irb120", "stewart")
