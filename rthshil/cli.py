@@ -253,6 +253,93 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _host_port(text: str, default_port: int) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        return text, default_port
+    try:
+        return host, int(port)
+    except ValueError:
+        raise ConfigError(f"'{text}' is not HOST:PORT") from None
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import asyncio
+    import signal
+
+    from .rsi import realtime
+    from .rsi.ethernet import load_ethernet_config
+    from .rsi.recorder import Recorder
+    from .rsi.server import RsiServer, serve
+    from .rsi.settings import load_serve_config
+    from .rsi.tasks import HoldTask, RthsTask, SineTask
+
+    cfg = load_serve_config(args.config)
+    srv = cfg.server
+    eth_path = args.ethernet_config or (cfg.path(srv.ethernet_config) if srv.ethernet_config else None)
+    eth = load_ethernet_config(eth_path)
+    host, port = _host_port(args.listen, eth.port) if args.listen else (srv.listen, eth.port)
+    robot = args.robot or srv.robot
+    report = realtime.apply(cfg.realtime.priority, cfg.realtime.cpus, cfg.realtime.lock_memory)
+
+    async def run() -> dict:
+        sensor = bus = None
+        if args.task == "hold":
+            task = HoldTask(args.duration)
+        elif args.task == "sine":
+            task = SineTask(cfg.sine)
+        else:
+            import can
+
+            from ftsensor import FTSensor
+
+            iface, _, channel = (args.can or f"{cfg.sensor.interface}:{cfg.sensor.channel}").partition(":")
+            bus = can.Bus(interface=iface, channel=channel)
+            sensor = FTSensor(bus, cfg.sensor.base_id, rate_hz=cfg.sensor.rate_hz)
+            await sensor.start()
+            if cfg.sensor.tare_samples:
+                await sensor.tare(cfg.sensor.tare_samples)
+            scenario = load_scenario(args.scenario or cfg.experiment.scenario)
+            task = RthsTask(scenario, sensor, args.trials or cfg.experiment.trials, cfg.experiment.settle_s,
+                            cfg.experiment.return_s, cfg.sensor.force)
+        record = args.record or (str(cfg.path(srv.record_dir) / f"serve-{args.task}-{time.strftime('%Y%m%d-%H%M%S')}.csv")
+                                 if args.task == "rths" else None)
+        recorder = Recorder(record) if record else None
+        server = RsiServer(eth, task, robot, cfg.limits, srv.cycle_ms * 1e-3, srv.watchdog_ms * 1e-3, recorder,
+                           srv.message)
+        loop = asyncio.get_running_loop()
+        main_task = asyncio.current_task()
+        try:
+            loop.add_signal_handler(signal.SIGINT, main_task.cancel)  # type: ignore[union-attr]
+            loop.add_signal_handler(signal.SIGTERM, main_task.cancel)  # type: ignore[union-attr]
+        except (NotImplementedError, RuntimeError):
+            pass
+        print(f"rthshil serve: task {args.task} on {host}:{port}, robot {robot}, SENTYPE {eth.sentype}, "
+              f"Ethernet config {eth.path}", file=sys.stderr)
+        try:
+            summary = await serve(server, host, port, args.duration)
+        except asyncio.CancelledError:
+            server.thaw()
+            if recorder is not None:
+                recorder.close()
+            summary = server.summary() | {"interrupted": True}
+        finally:
+            if sensor is not None:
+                await sensor.stop()
+                summary_sensor = dict(sensor.counters)
+            if bus is not None:
+                bus.shutdown()
+        if sensor is not None:
+            summary["sensor"] = summary_sensor
+        summary["record"] = record
+        summary["realtime"] = report
+        return summary
+
+    summary = asyncio.run(run())
+    _write_json(args.json, summary)
+    return 1 if summary.get("fault") else 0
+
+
 # -- parser ----------------------------------------------------------------------------
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="kist-table1",
@@ -308,6 +395,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenario", help="print a scenario as TOML (a starting point for your own)")
     _add_scenario_args(p)
     p.set_defaults(func=cmd_scenario)
+
+    p = sub.add_parser("serve", help="the RSI server: answer a KR C4 (or the emulator) every cycle")
+    p.add_argument("--task", choices=("hold", "sine", "rths"), default="hold")
+    p.add_argument("--config", help="the cell's TOML (deploy/rthshil.toml); default: shipped settings")
+    p.add_argument("--listen", help="HOST[:PORT] to bind (default: 0.0.0.0 and the Ethernet config's port)")
+    p.add_argument("--robot", help="the controller's address; replies go to it only (default 127.0.0.1)")
+    p.add_argument("--ethernet-config", help="the RSI Ethernet config XML (default: the shipped one)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--record", help="per-cycle CSV record (rths: default in the config's record_dir)")
+    p.add_argument("--can", help="INTERFACE:CHANNEL of the force sensor (rths), e.g. socketcan:can0")
+    p.add_argument("--scenario", help="scenario of the rths task (default: the config's)")
+    p.add_argument("--trials", type=int, help="trials of the rths task")
+    p.add_argument("--json", help="summary file (default: stdout)")
+    p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("bench", help="benchmarks that print JSON")
     p.add_argument("what", choices=("virtual", "actuators"))

@@ -1,0 +1,154 @@
+"""Encoding and decoding RSI datagrams, configured by the Ethernet config file.
+
+:class:`RobDecoder` parses the controller's ``<Rob>`` datagrams safely: a size cap, no DTD,
+no entity expansion, no network access, and every number checked to be finite. Whatever is
+wrong raises :class:`Rejected` with a short reason the server counts. The root's type may be
+spelled ``Type`` (controller) or ``TYPE`` (some simulators); whitespace, CR/LF and elements the
+config does not list are accepted. Elements the config lists but a datagram lacks are left
+out of the result (the task decides whether it can do without them).
+
+:class:`SenEncoder` builds ``<Sen Type="SENTYPE">`` replies with the RECEIVE elements of the
+config in their order. Its template is made once; a reply costs one string format.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from xml.sax.saxutils import escape
+
+from lxml import etree
+
+from .ethernet import EthernetConfig
+
+MAX_DATAGRAM = 4096
+
+_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False,
+                          remove_comments=True, remove_pis=True, collect_ids=False)
+
+
+class Rejected(ValueError):
+    """A datagram the server does not act on; ``reason`` is a counter name."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+@dataclass(slots=True)
+class RobMessage:
+    ipoc: int
+    type: str | None
+    values: dict[str, tuple[float, ...] | float | str] = field(default_factory=dict)
+
+    def pose(self, element: str = "RIst") -> tuple[float, ...] | None:
+        v = self.values.get(element)
+        return v if isinstance(v, tuple) else None
+
+
+class RobDecoder:
+    """Parses ``<Rob>`` datagrams by the SEND part of an Ethernet config."""
+
+    def __init__(self, config: EthernetConfig, max_size: int = MAX_DATAGRAM):
+        self.max_size = max_size
+        self.elements = config.send_elements()
+
+    def decode(self, data: bytes) -> RobMessage:
+        if len(data) > self.max_size:
+            raise Rejected("oversize", f"{len(data)} bytes")
+        if b"<!" in data:  # DOCTYPE, ENTITY, CDATA: never sent by a controller
+            raise Rejected("dtd_or_entity")
+        try:
+            root = etree.fromstring(data, _PARSER)
+        except (etree.XMLSyntaxError, ValueError) as exc:
+            raise Rejected("malformed", str(exc)[:80]) from None
+        if root.tag != "Rob":
+            raise Rejected("not_rob", f"<{root.tag}>")
+        ipoc_el = root.find("IPOC")
+        if ipoc_el is None or ipoc_el.text is None:
+            raise Rejected("empty" if len(root) == 0 else "no_ipoc")
+        try:
+            ipoc = int(ipoc_el.text.strip())
+        except ValueError:
+            raise Rejected("bad_ipoc", ipoc_el.text[:20]) from None
+        if ipoc < 0:
+            raise Rejected("bad_ipoc", str(ipoc))
+        msg = RobMessage(ipoc, root.get("Type") or root.get("TYPE"))
+        for name, ch in self.elements.items():
+            el = root.find(name)
+            if el is None:
+                continue
+            if ch.attributes:
+                vals = []
+                for a in ch.attributes:
+                    raw = el.get(a)
+                    if raw is None:
+                        raise Rejected("missing_attribute", f"{name}.{a}")
+                    vals.append(_number(raw, ch.type, f"{name}.{a}"))
+                msg.values[name] = tuple(vals) if len(vals) > 1 or name != "Delay" else vals[0]
+            else:
+                text = (el.text or "").strip()
+                msg.values[name] = text if ch.type == "STRING" else _number(text, ch.type, name)
+        return msg
+
+
+def _number(raw: str, typ: str, where: str) -> float:
+    try:
+        v = float(raw)
+    except ValueError:
+        raise Rejected("bad_number", f"{where}={raw[:20]}") from None
+    if not math.isfinite(v):
+        raise Rejected("non_finite", where)
+    if typ == "LONG" or typ == "BOOL":
+        return int(v)
+    return v
+
+
+class SenEncoder:
+    """Builds ``<Sen>`` replies by the RECEIVE part and SENTYPE of an Ethernet config.
+
+    Values come in :attr:`slots` order: one per RECEIVE channel (``RKorr.X`` ... as numbers,
+    ``Stop`` as bool, ``DEF_EStr`` as text). :meth:`encode` takes them as a sequence.
+    """
+
+    def __init__(self, config: EthernetConfig, precision: int = 4):
+        self.sentype = config.sentype
+        self.slots: tuple[str, ...] = config.receive_tags()
+        parts = [f'<Sen Type="{escape(config.sentype, {chr(34): "&quot;"})}">']
+        groups: dict[str, list[tuple[int, str]]] = {}
+        order: list[str] = []
+        for i, ch in enumerate(config.receive):
+            if ch.element not in groups:
+                order.append(ch.element)
+                groups[ch.element] = []
+            groups[ch.element].append((i, ch.attributes[0] if ch.attributes else ""))
+        kinds = {i: ch.type for i, ch in enumerate(config.receive)}
+        self._kinds = kinds
+        for element in order:
+            entries = groups[element]
+            if entries[0][1]:  # attributes of one element
+                attrs = " ".join(f'{a}="{{{i}}}"' for i, a in entries)
+                parts.append(f"<{element} {attrs}/>")
+            else:
+                (i, _), = entries
+                parts.append(f"<{element}>{{{i}}}</{element}>")
+        parts.append("<IPOC>{ipoc}</IPOC></Sen>")
+        self._template = "".join(parts)
+        self._fmt = f"{{:.{precision}f}}"
+
+    def format_values(self, values) -> list[str]:
+        out = []
+        for i, v in enumerate(values):
+            k = self._kinds[i]
+            if k == "DOUBLE":
+                out.append(self._fmt.format(v))
+            elif k == "BOOL":
+                out.append("1" if v else "0")
+            elif k == "LONG":
+                out.append(str(int(v)))
+            else:
+                out.append(escape(str(v)))
+        return out
+
+    def encode(self, ipoc: int, values) -> bytes:
+        return self._template.format(*self.format_values(values), ipoc=ipoc).encode()

@@ -1,0 +1,74 @@
+"""The server's configuration for a cell (``rthshil serve --config FILE.toml``).
+
+Every table and key is optional; the defaults are the shipped ones (port 49152 and SENTYPE
+``ImFree`` from the shipped Ethernet config, Cartesian ``RKorr`` correction). Paths are relative
+to the TOML file's own folder, so a copied folder works where it lands.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ..config import from_mapping, load_toml
+from .server import Limits
+from .tasks import ForceChannel, SineSettings
+
+
+@dataclass(frozen=True)
+class ServerSection:
+    listen: str = "0.0.0.0"  # address to bind; the port comes from the Ethernet config
+    robot: str = "127.0.0.1"  # the KR C4's RSI address: replies go to it only
+    ethernet_config: str = ""  # empty: the shipped RTHS_RSI_ETHERNET.xml
+    cycle_ms: float = 4.0  # 4 for #IPO_FAST, 12 for #IPO
+    watchdog_ms: float = 100.0
+    record_dir: str = "records"
+    message: str = "rthshil"
+
+
+@dataclass(frozen=True)
+class SensorSection:
+    interface: str = "socketcan"
+    channel: str = "can0"
+    base_id: int = 0x20
+    rate_hz: float = 1000.0
+    tare_samples: int = 100
+    force: ForceChannel = field(default_factory=ForceChannel)
+
+
+@dataclass(frozen=True)
+class ExperimentSection:
+    scenario: str = "kist-table2"
+    trials: int = 20
+    settle_s: float = 1.0
+    return_s: float = 2.0
+
+
+@dataclass(frozen=True)
+class RealtimeSection:
+    priority: int | None = None  # SCHED_FIFO priority, e.g. 80
+    cpus: list[int] | None = None
+    lock_memory: bool = False
+
+
+@dataclass(frozen=True)
+class ServeConfig:
+    server: ServerSection = field(default_factory=ServerSection)
+    limits: Limits = field(default_factory=Limits)
+    sensor: SensorSection = field(default_factory=SensorSection)
+    experiment: ExperimentSection = field(default_factory=ExperimentSection)
+    sine: SineSettings = field(default_factory=SineSettings)
+    realtime: RealtimeSection = field(default_factory=RealtimeSection)
+    base_dir: str = "."
+
+    def path(self, relative: str) -> Path:
+        p = Path(relative)
+        return p if p.is_absolute() else Path(self.base_dir) / p
+
+
+def load_serve_config(path: str | Path | None) -> ServeConfig:
+    if path is None:
+        return ServeConfig()
+    data = load_toml(path)
+    cfg = from_mapping(ServeConfig, data)
+    return replace(cfg, base_dir=str(Path(path).resolve().parent))

@@ -1,0 +1,270 @@
+"""RSI codec and server, held to an independent KR C4-side client written from the protocol."""
+
+import asyncio
+import math
+import re
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from rthshil.config import ConfigError
+from rthshil.rsi.codec import RobDecoder, Rejected, SenEncoder
+from rthshil.rsi.ethernet import default_config_path, load_ethernet_config
+from rthshil.rsi.recorder import Recorder
+from rthshil.rsi.server import Limits, RsiServer, serve
+from rthshil.rsi.tasks import HoldTask, SineSettings, SineTask
+
+from .conftest import DATA  # noqa: F401
+
+ETH = load_ethernet_config()
+
+
+def test_shipped_config_is_the_deploy_copy_and_has_the_defaults():
+    from pathlib import Path
+
+    deploy = Path(__file__).parent.parent / "deploy" / "krc4" / "RTHS_RSI_ETHERNET.xml"
+    assert deploy.read_bytes() == default_config_path().read_bytes()
+    assert (ETH.port, ETH.sentype) == (49152, "ImFree")
+    assert [c.tag for c in ETH.receive][1:7] == ["RKorr.X", "RKorr.Y", "RKorr.Z", "RKorr.A", "RKorr.B", "RKorr.C"]
+
+
+def test_config_errors_name_the_problem(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text(default_config_path().read_text().replace('TAG="RKorr.Z" TYPE="DOUBLE"', 'TAG="RKorr.Z" TYPE="FLOAT"'))
+    with pytest.raises(ConfigError, match="RKorr.Z has TYPE 'FLOAT'"):
+        load_ethernet_config(bad)
+    bad.write_text(default_config_path().read_text().replace("DEF_RIst", "DEF_RIstt"))
+    with pytest.raises(ConfigError, match="unknown runtime tag DEF_RIstt"):
+        load_ethernet_config(bad)
+
+
+CONTROLLER = ('<Rob Type="KUKA">\r\n<RIst X="1768.00000" Y="0.00000" Z="{z:.5f}" A="0.00000" B="90.00000" C="0.00000"/>\r\n'
+              '<RSol X="1768.00000" Y="0.00000" Z="640.00000" A="0.00000" B="90.00000" C="0.00000"/>\r\n'
+              '<AIPos A1="0.0" A2="-90.0" A3="90.0" A4="0.0" A5="0.0" A6="0.0"/>\r\n<Delay D="0"/>\r\n'
+              '<Digout o1="1.00" o2="0.00"/><DiL>0</DiL>\r\n<IPOC>{ipoc}</IPOC>\r\n</Rob>\r\n')
+SIMULATOR = ('<Rob TYPE="KUKA"><RIst X="1768.0" Y="0.0" Z="{z}" A="0.0" B="90.0" C="0.0"/>'
+             '<RSol X="1768.0" Y="0.0" Z="640.0" A="0.0" B="90.0" C="0.0"/><IPOC>{ipoc}</IPOC></Rob>')
+MINIMAL = '<Rob Type="KUKA"><IPOC>{ipoc}</IPOC></Rob>'
+HOSTILE = [
+    b"\x00\xff garbage",
+    b'<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;&lol;&lol;">]><Rob>&lol2;</Rob>',
+    b'<!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/passwd">]><Rob><IPOC>&x;</IPOC></Rob>',
+    b"<Rob Type='KUKA'><RIst X='nan' Y='0' Z='0' A='0' B='0' C='0'/><IPOC>5</IPOC></Rob>",
+    b"<Rob Type='KUKA'><RIst X='1e999' Y='0' Z='0' A='0' B='0' C='0'/><IPOC>5</IPOC></Rob>",
+    b"<Rob" + b" " * 9000 + b"/>",
+    b"<Rob Type='KUKA'><IPOC>-3</IPOC></Rob>",
+    b"<Rob><RIst X='1'",
+    b"<Sen Type='ImFree'><IPOC>5</IPOC></Sen>",
+    b"<Rob></Rob>",
+]
+
+
+def test_decoder_accepts_all_three_shapes_and_rejects_hostile_input():
+    dec = RobDecoder(ETH)
+    for shape in (CONTROLLER, SIMULATOR, MINIMAL):
+        m = dec.decode(shape.format(ipoc=115859599, z=640.0).encode())
+        assert m.ipoc == 115859599
+    m = dec.decode(CONTROLLER.format(ipoc=7, z=641.5).encode())
+    assert m.values["RIst"][2] == 641.5 and m.values["Delay"] == 0 and m.type == "KUKA"
+    assert dec.decode(SIMULATOR.format(ipoc=7, z=1).encode()).type == "KUKA"
+    reasons = set()
+    for bad in HOSTILE:
+        with pytest.raises(Rejected) as err:
+            dec.decode(bad)
+        reasons.add(err.value.reason)
+    assert {"malformed", "dtd_or_entity", "non_finite", "oversize", "bad_ipoc", "not_rob", "empty"} <= reasons
+
+
+def test_encoder_follows_the_receive_part():
+    enc = SenEncoder(ETH)
+    out = enc.encode(42, ["a<b", 0.0, 0.0, 1.23456, 0.0, 0.0, 0.0, True]).decode()
+    assert out.startswith('<Sen Type="ImFree"><EStr>a&lt;b</EStr><RKorr X="0.0000" Y="0.0000" Z="1.2346"')
+    assert out.endswith("<Stop>1</Stop><IPOC>42</IPOC></Sen>")
+
+
+class _Running:
+    """An RsiServer on 127.0.0.1 with an ephemeral port, run in the test's event loop."""
+
+    def __init__(self, task, **kw):
+        self.server = RsiServer(ETH, task, "127.0.0.1", **kw)
+
+    async def __aenter__(self):
+        loop = asyncio.get_running_loop()
+        self.transport, _ = await loop.create_datagram_endpoint(lambda: self.server, local_addr=("127.0.0.1", 0))
+        self.port = self.transport.get_extra_info("sockname")[1]
+        return self
+
+    async def __aexit__(self, *exc):
+        self.transport.close()
+        self.server.thaw()
+
+
+def _client(port, shape, n, garbage_every=10, pace_s=0.0, source="127.0.0.1"):
+    """The independent client: plain sockets, XML written by hand, replies checked by regex."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind((source, 0))
+    s.settimeout(0.5)
+    ok = 0
+    ipoc = 115859599
+    sent_garbage = 0
+    t_next = time.perf_counter()
+    for i in range(n):
+        if garbage_every and i % garbage_every == garbage_every - 1:
+            s.sendto(HOSTILE[sent_garbage % len(HOSTILE)], ("127.0.0.1", port))
+            sent_garbage += 1
+        ipoc += 4
+        s.sendto(shape.format(ipoc=ipoc, z=640.0).encode(), ("127.0.0.1", port))
+        try:
+            reply = s.recv(4096).decode()
+        except socket.timeout:
+            continue
+        m = re.fullmatch(r'<Sen Type="ImFree">.*<IPOC>(\d+)</IPOC></Sen>', reply)
+        if m and int(m.group(1)) == ipoc:
+            ok += 1
+        if pace_s:
+            t_next += pace_s
+            time.sleep(max(0.0, t_next - time.perf_counter()))
+    s.close()
+    return ok, sent_garbage
+
+
+@pytest.mark.parametrize("shape", [CONTROLLER, SIMULATOR, MINIMAL], ids=["controller", "simulator", "minimal"])
+async def test_2500_datagrams_get_2500_matching_replies_despite_garbage(shape):
+    async with _Running(HoldTask()) as run:
+        ok, garbage = await asyncio.to_thread(_client, run.port, shape, 2500)
+    assert ok == 2500
+    c = run.server.counters
+    assert sum(c.rejected.values()) == garbage == 250 and c.replies == 2500
+
+
+async def test_paced_at_4ms_the_replies_all_match():
+    async with _Running(HoldTask()) as run:
+        ok, _ = await asyncio.to_thread(_client, run.port, CONTROLLER, 250, 10, 0.004)
+    assert ok == 250
+    assert run.server.latency.percentiles_us()["p50_us"] < 4000
+
+
+async def test_another_sender_gets_no_reply():
+    async with _Running(HoldTask()) as run:
+        ok, _ = await asyncio.to_thread(_client, run.port, MINIMAL, 3, 0, 0.0, "127.0.0.2")
+    assert ok == 0 and run.server.counters.foreign == 3 and run.server.counters.replies == 0
+
+
+class _Step:
+    name = "step"
+    finished = False
+    fault = None
+
+    def __init__(self, values):
+        self.values = list(values)
+        self.calls = []
+
+    def on_cycle(self, msg, t_robot, cycles, t_arrival):
+        self.calls.append((msg.ipoc, t_robot, cycles))
+        return self.values.pop(0) if self.values else (0.0,) * 6
+
+    def on_link_lost(self):
+        self.lost = True
+
+    def summary(self):
+        return {}
+
+
+def _feed(server, ipocs, z=640.0):
+    class T:
+        sent = []
+
+        def sendto(self, data, addr):
+            self.sent.append(data.decode())
+
+    t = T()
+    server.transport = t
+    for ip in ipocs:
+        server.datagram_received(SIMULATOR.format(ipoc=ip, z=z).encode(), ("127.0.0.1", 50000))
+    return t.sent
+
+
+def _z(reply):
+    return float(re.search(r' Z="([-0-9.]+)"', reply).group(1))
+
+
+def test_corrections_are_bounded_in_size_and_step_and_nan_stops():
+    task = _Step([(0, 0, 10.0, 0, 0, 0)] * 3 + [(0, 0, 1e6, 0, 0, 0)] * 200 + [(0, 0, math.nan, 0, 0, 0)])
+    server = RsiServer(ETH, task, limits=Limits(max_translation_mm=20.0, max_step_mm=0.5), freeze_gc=False)
+    sent = _feed(server, range(100, 100 + 4 * 205, 4))
+    zs = [_z(r) for r in sent]
+    assert zs[:3] == [0.5, 1.0, 1.5]  # rate-limited
+    assert max(np.abs(np.diff(zs))) <= 0.5 + 1e-9 and max(zs) == 20.0  # absolute bound
+    assert "<Stop>1</Stop>" in sent[-1] and server.fault == "non-finite correction"
+    assert _z(sent[-1]) == 20.0  # the last bounded value is held, never NaN
+
+
+def test_ipoc_step_is_learned_gaps_are_caught_up_and_stale_ipocs_do_not_advance():
+    task = _Step([])
+    server = RsiServer(ETH, task, freeze_gc=False)
+    _feed(server, [1000, 1001, 1002, 1005, 1005, 1004, 1006])  # step 1, a gap of 3, a repeat, an old one
+    assert server.ipoc_step == 1
+    assert [c for _, _, c in task.calls] == [1, 1, 1, 3, 1]
+    assert server.counters.cycles_missed == 2 and server.counters.stale_ipoc == 2
+    assert task.calls[-1][1] == pytest.approx(6 * 0.004)  # robot time from IPOC, not the PC clock
+
+
+def test_watchdog_tells_the_task_when_datagrams_stop():
+    task = _Step([])
+    server = RsiServer(ETH, task, watchdog_s=0.1, freeze_gc=False)
+    _feed(server, [10, 14])
+    assert not server.check_watchdog(server.last_arrival + 0.05)
+    assert server.check_watchdog(server.last_arrival + 0.2) and task.lost and server.counters.watchdog == 1
+
+
+async def test_sine_task_runs_through_the_server():
+    task = SineTask(SineSettings(amplitude_mm=(2.0, 3.0, 4.0), frequency_hz=(1.0, 1.0, 1.0), duration_s=0.5, ramp_s=0.1))
+    async with _Running(task) as run:
+        await asyncio.to_thread(_client, run.port, SIMULATOR, 150, 0, 0.004)
+    zs = [c[3] for c in task.commanded]
+    assert max(zs) > 3.0 and task.finished
+
+
+def test_a_killed_recorder_leaves_a_readable_file_up_to_its_last_flush(tmp_path):
+    path = tmp_path / "rec.csv"
+    code = f"""
+import os, signal
+from rthshil.rsi.recorder import Recorder
+r = Recorder({str(path)!r})
+for i in range(500):
+    r.record(i, i * 0.004, 0.1, 0.1, 0.1, 3.7, 0.0, 50.0, 0)
+r.flush()
+for i in range(500, 700):
+    r.record(i, i * 0.004, 0.1, 0.1, 0.1, 3.7, 0.0, 50.0, 0)
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], check=False)
+    assert proc.returncode == -9
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (500, 9) and data[-1, 0] == 499
+
+
+def test_serve_cli_runs_the_hold_task(tmp_path):
+    out = tmp_path / "serve.json"
+    proc = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", "127.0.0.1:49611",
+                             "--duration", "3", "--json", str(out)], stderr=subprocess.PIPE, text=True)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.settimeout(0.1)
+    for _ in range(100):  # wait until the server answers (start-up imports take a moment)
+        probe.sendto(MINIMAL.format(ipoc=1).encode(), ("127.0.0.1", 49611))
+        try:
+            probe.recv(4096)
+            break
+        except (socket.timeout, ConnectionRefusedError):
+            continue
+    probe.close()
+    ok, _ = _client(49611, CONTROLLER, 50, 0)
+    proc.wait(timeout=10)
+    import json
+
+    d = json.loads(out.read_text())
+    assert ok == 50 and d["replies"] >= 51 and proc.returncode == 0
