@@ -220,6 +220,11 @@ def bench_actuators(steps: int = 4000) -> list[dict[str, Any]]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.what == "rsi":
+        from .rsi.bench import run as bench_rsi
+
+        _write_json(args.json, bench_rsi(args.datagrams))
+        return 0
     if args.what == "actuators":
         _write_json(args.json, {"benchmark": "one 1 kHz actuator step (us), 4000 steps of a 0.25 Hz heave",
                                 "results": bench_actuators()})
@@ -411,7 +416,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("bench", help="benchmarks that print JSON")
-    p.add_argument("what", choices=("virtual", "actuators"))
+    p.add_argument("what", choices=("virtual", "actuators", "rsi"))
+    p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
     p.add_argument("--scenario", default="kist-table1")
     p.add_argument("--actuator", default="second-order")
     p.add_argument("--delay-ms", type=float, default=10.0)

@@ -1,0 +1,162 @@
+"""``rthshil bench rsi``: the server's reply latency beside a minimal C UDP echo.
+
+Both run as their own processes on 127.0.0.1. One client process sends controller-style
+``<Rob>`` datagrams every 4 ms, alternating between the server (task ``hold``) and the C echo,
+and measures each round trip (``perf_counter_ns``). The server reports its own arrival-to-
+``sendto`` latency. Every 10th datagram to the server is garbage or hostile XML; every reply
+must echo its IPOC. Target: client-measured p99 of the server at most 4x the echo's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+C_ECHO = r"""
+#include <arpa/inet.h>
+#include <stdlib.h>
+#include <sys/socket.h>
+#include <unistd.h>
+int main(int argc, char **argv) {
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    struct sockaddr_in a = {0};
+    a.sin_family = AF_INET; a.sin_port = htons(atoi(argv[1])); a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (bind(fd, (struct sockaddr *)&a, sizeof a) != 0) return 1;
+    alarm(atoi(argv[2]));
+    char buf[4096]; struct sockaddr_in from; socklen_t len;
+    for (;;) {
+        len = sizeof from;
+        ssize_t n = recvfrom(fd, buf, sizeof buf, 0, (struct sockaddr *)&from, &len);
+        if (n > 0) sendto(fd, buf, (size_t)n, 0, (struct sockaddr *)&from, len);
+    }
+}
+"""
+
+ROB = ('<Rob Type="KUKA">\r\n<RIst X="1200.00000" Y="0.00000" Z="{z:.5f}" A="0.00000" B="180.00000" C="0.00000"/>\r\n'
+       '<RSol X="1200.00000" Y="0.00000" Z="900.00000" A="0.00000" B="180.00000" C="0.00000"/>\r\n'
+       '<Delay D="0"/>\r\n<IPOC>{ipoc}</IPOC>\r\n</Rob>\r\n')
+GARBAGE = [b"\x00garbage", b'<!DOCTYPE r [<!ENTITY x "y">]><Rob>&x;</Rob>', b"<Rob><RIst X='nan'/></Rob>",
+           b"<Rob" + b" " * 5000 + b"/>"]
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _pct(x: list[float]) -> dict[str, float]:
+    if not x:
+        return {}
+    a = np.array(x) / 1e3
+    return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)),
+            "p99.9_us": float(np.percentile(a, 99.9)), "max_us": float(a.max())}
+
+
+def run(datagrams: int = 2500, cycle_s: float = 0.004) -> dict:
+    tmp = Path(tempfile.mkdtemp(prefix="rthshil-bench-"))
+    procs: list[subprocess.Popen] = []
+    try:
+        echo_port = server_port = None
+        echo_note = None
+        gcc = shutil.which("gcc") or shutil.which("cc")
+        seconds = int(datagrams * cycle_s * 2 + 20)
+        if gcc:
+            (tmp / "echo.c").write_text(C_ECHO)
+            build = subprocess.run([gcc, "-O2", "-o", str(tmp / "echo"), str(tmp / "echo.c")], capture_output=True, text=True)
+            if build.returncode == 0:
+                echo_port = _free_port()
+                procs.append(subprocess.Popen([str(tmp / "echo"), str(echo_port), str(seconds)]))
+            else:
+                echo_note = f"C echo did not build: {build.stderr.strip()[:200]}"
+        else:
+            echo_note = "no C compiler: the echo baseline is skipped"
+        server_port = _free_port()
+        summary_path = tmp / "server.json"
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", f"127.0.0.1:{server_port}",
+             "--duration", str(datagrams * cycle_s + 3.0), "--json", str(summary_path)],
+            stderr=subprocess.DEVNULL))
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(0.5)
+        _wait_ready(sock, server_port)
+        rtt_server: list[float] = []
+        rtt_echo: list[float] = []
+        matched = garbage = 0
+        ipoc = 115859599
+        t_next = time.perf_counter()
+        for i in range(datagrams):
+            if i % 10 == 9:
+                sock.sendto(GARBAGE[garbage % len(GARBAGE)], ("127.0.0.1", server_port))
+                garbage += 1
+            ipoc += 4
+            data = ROB.format(ipoc=ipoc, z=900.0).encode()
+            t0 = time.perf_counter_ns()
+            sock.sendto(data, ("127.0.0.1", server_port))
+            try:
+                reply = sock.recv(4096)
+                rtt_server.append(time.perf_counter_ns() - t0)
+                m = re.search(rb'^<Sen Type="ImFree">.*<IPOC>(\d+)</IPOC></Sen>$', reply)
+                matched += bool(m and int(m.group(1)) == ipoc)
+            except socket.timeout:
+                pass
+            if echo_port:
+                t0 = time.perf_counter_ns()
+                sock.sendto(data, ("127.0.0.1", echo_port))
+                try:
+                    sock.recv(4096)
+                    rtt_echo.append(time.perf_counter_ns() - t0)
+                except socket.timeout:
+                    pass
+            t_next += cycle_s
+            time.sleep(max(0.0, t_next - time.perf_counter()))
+        procs[-1].wait(timeout=30)
+        server = json.loads(summary_path.read_text())
+        client_server, client_echo = _pct(rtt_server), _pct(rtt_echo)
+        ratio = (client_server["p99_us"] / client_echo["p99_us"]) if client_echo else None
+        return {
+            "benchmark": "RSI reply latency, 127.0.0.1, 4 ms cycle",
+            "datagrams": datagrams, "garbage_sent": garbage, "matching_replies": matched,
+            "server_measured": server["latency"], "client_measured_server": client_server,
+            "client_measured_c_echo": client_echo, "c_echo_note": echo_note,
+            "p99_ratio_server_to_echo": ratio, "target_ratio": 4.0,
+            "pass": bool(ratio is not None and ratio <= 4.0 and matched == datagrams),
+            "server_rejected": server["rejected"], "server_replies": server["replies"],
+            "cpu_count": os.cpu_count(),
+        }
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _wait_ready(sock: socket.socket, port: int, timeout_s: float = 20.0) -> None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        sock.sendto(ROB.format(ipoc=1, z=900.0).encode(), ("127.0.0.1", port))
+        try:
+            sock.recv(4096)
+        except (socket.timeout, ConnectionRefusedError):
+            continue
+        # answered: drain the replies to earlier probes so that none is taken for a later one
+        sock.settimeout(0.2)
+        try:
+            while True:
+                sock.recv(4096)
+        except socket.timeout:
+            pass
+        sock.settimeout(0.5)
+        return
+    raise TimeoutError("the server did not answer within 20 s")
