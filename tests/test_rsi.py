@@ -268,3 +268,34 @@ def test_serve_cli_runs_the_hold_task(tmp_path):
 
     d = json.loads(out.read_text())
     assert ok == 50 and d["replies"] >= 51 and proc.returncode == 0
+
+
+def test_ctrl_c_ends_serve_with_a_summary(tmp_path):
+    import json
+    import signal
+
+    out = tmp_path / "s.json"
+    proc = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", "127.0.0.1:49612",
+                             "--json", str(out)], stderr=subprocess.PIPE, text=True)
+    assert "rthshil serve: task hold" in proc.stderr.readline()
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=10)
+    d = json.loads(out.read_text())
+    assert proc.returncode == 0 and d["interrupted"] is True and "latency" in d
+
+
+def test_serve_config_resolves_paths_from_its_folder_and_names_typos(tmp_path):
+    from rthshil.rsi.settings import load_serve_config
+
+    (tmp_path / "krc4").mkdir()
+    (tmp_path / "krc4" / "eth.xml").write_text(default_config_path().read_text().replace("49152", "49999"))
+    cfg_file = tmp_path / "cell.toml"
+    cfg_file.write_text('[server]\nrobot = "192.168.1.20"\nethernet_config = "krc4/eth.xml"\n'
+                        '[limits]\nmax_step_mm = 0.2\n')
+    cfg = load_serve_config(cfg_file)
+    assert load_ethernet_config(cfg.path(cfg.server.ethernet_config)).port == 49999
+    assert cfg.server.robot == "192.168.1.20" and cfg.limits.max_step_mm == 0.2
+    cfg_file.write_text('[server]\nrobott = "x"\n')
+    with pytest.raises(ConfigError, match=r"unknown key 'server.robott'; did you mean 'robot'"):
+        load_serve_config(cfg_file)
