@@ -159,10 +159,15 @@ class ArmActuator(InterfaceMotion):
         self._k = 0
         self._z = z0
         self._v = 0.0
+        self.flange = self._p_start.copy()
 
     # -- one 1 kHz step ------------------------------------------------------------------------
     def joint_reference(self, z_ref: float) -> np.ndarray:
-        """Joint angles (rad) that put the flange at interface height ``z_ref`` (m).
+        """Joint angles (rad) that put the flange at interface height ``z_ref`` (m)."""
+        return self.joint_reference_offset(0.0, 0.0, z_ref - self.z0)
+
+    def joint_reference_offset(self, dx: float, dy: float, dz: float) -> np.ndarray:
+        """Joint angles (rad) that move the flange by (dx, dy, dz) m from the start pose.
 
         One Newton step from the previous reference per 1 ms: the move is about 10 um, and the
         error left after the step is quadratic in it (below 1e-10 m). The Jacobian's inverse is
@@ -170,8 +175,7 @@ class ArmActuator(InterfaceMotion):
         1e-8 m, the next step removes). A jump of more than 0.1 mm iterates to convergence.
         """
         m, d, fid = self.model, self.data_ref, self.fid
-        target_p = self._p_start.copy()
-        target_p[2] += z_ref - self.z0
+        target_p = self._p_start + (dx, dy, dz)
         q = self.q_ref
         e = self._err
         for i in range(8):
@@ -187,11 +191,16 @@ class ArmActuator(InterfaceMotion):
             q = q + self._jinv @ e
             if size < 1e-4:
                 return q
-        raise LimitViolation(f"{self.name}: no inverse kinematics for z = {z_ref:.4f} m "
+        raise LimitViolation(f"{self.name}: no inverse kinematics for an offset of "
+                             f"({dx:.4f}, {dy:.4f}, {dz:.4f}) m "
                              f"(residual {np.linalg.norm(e):.1e})")
 
     def step(self, dt: float, reference: float) -> None:
-        q_ref = self.joint_reference(reference)
+        self.step_offset(dt, 0.0, 0.0, reference - self.z0)
+
+    def step_offset(self, dt: float, dx: float, dy: float, dz: float) -> None:
+        """Track the flange offset (dx, dy, dz) m from the start pose for ``dt`` seconds."""
+        q_ref = self.joint_reference_offset(dx, dy, dz)
         if not ((q_ref >= self.q_lo) & (q_ref <= self.q_hi)).all():
             self._violation("position", q_ref)
             q_ref = np.clip(q_ref, self.q_lo, self.q_hi)
@@ -216,7 +225,8 @@ class ArmActuator(InterfaceMotion):
         else:
             self.q, self.qd = self._rk4_dynamics(q_ref, qd_ref, qdd_ref, dt)
         jac = pin.computeFrameJacobian(self.model, self.data_act, self.q, self.fid, pin.LOCAL_WORLD_ALIGNED)
-        self._z = float(self.data_act.oMf[self.fid].translation[2]) + self.z_offset
+        self.flange = self.data_act.oMf[self.fid].translation.copy()
+        self._z = float(self.flange[2]) + self.z_offset
         self._v = float(jac[2] @ self.qd)
 
     def _fold(self, dt: float) -> tuple[float, ...]:

@@ -104,26 +104,33 @@ def _number(raw: str, typ: str, where: str) -> float:
     return v
 
 
-class SenEncoder:
-    """Builds ``<Sen>`` replies by the RECEIVE part and SENTYPE of an Ethernet config.
+class Encoder:
+    """Builds a datagram ``<root Type="...">`` from a list of channels, in their order.
 
-    Values come in :attr:`slots` order: one per RECEIVE channel (``RKorr.X`` ... as numbers,
-    ``Stop`` as bool, ``DEF_EStr`` as text). :meth:`encode` takes them as a sequence.
+    One value per *slot*: a channel with several attributes (``DEF_RIst``: X..C) takes one value
+    per attribute, every other channel one value. :meth:`encode` takes them as a sequence. The
+    template is made once; a datagram costs one string format.
     """
 
-    def __init__(self, config: EthernetConfig, precision: int = 4):
-        self.sentype = config.sentype
-        self.slots: tuple[str, ...] = config.receive_tags()
-        parts = [f'<Sen Type="{escape(config.sentype, {chr(34): "&quot;"})}">']
+    def __init__(self, root: str, type_value: str, channels, precision: int = 4):
+        slots: list[str] = []
+        kinds: list[str] = []
+        parts = [f'<{root} Type="{escape(type_value, {chr(34): "&quot;"})}">']
         groups: dict[str, list[tuple[int, str]]] = {}
         order: list[str] = []
-        for i, ch in enumerate(config.receive):
+        for ch in channels:
             if ch.element not in groups:
                 order.append(ch.element)
                 groups[ch.element] = []
-            groups[ch.element].append((i, ch.attributes[0] if ch.attributes else ""))
-        kinds = {i: ch.type for i, ch in enumerate(config.receive)}
-        self._kinds = kinds
+            if ch.attributes:
+                for a in ch.attributes:
+                    groups[ch.element].append((len(slots), a))
+                    slots.append(f"{ch.element}.{a}" if ch.tag.startswith("DEF_") else ch.tag)
+                    kinds.append(ch.type)
+            else:
+                groups[ch.element].append((len(slots), ""))
+                slots.append(ch.tag)
+                kinds.append(ch.type)
         for element in order:
             entries = groups[element]
             if entries[0][1]:  # attributes of one element
@@ -132,14 +139,15 @@ class SenEncoder:
             else:
                 (i, _), = entries
                 parts.append(f"<{element}>{{{i}}}</{element}>")
-        parts.append("<IPOC>{ipoc}</IPOC></Sen>")
+        parts.append(f"<IPOC>{{ipoc}}</IPOC></{root}>")
+        self.slots: tuple[str, ...] = tuple(slots)
+        self._kinds = tuple(kinds)
         self._template = "".join(parts)
         self._fmt = f"{{:.{precision}f}}"
 
     def format_values(self, values) -> list[str]:
         out = []
-        for i, v in enumerate(values):
-            k = self._kinds[i]
+        for k, v in zip(self._kinds, values):
             if k == "DOUBLE":
                 out.append(self._fmt.format(v))
             elif k == "BOOL":
@@ -152,3 +160,65 @@ class SenEncoder:
 
     def encode(self, ipoc: int, values) -> bytes:
         return self._template.format(*self.format_values(values), ipoc=ipoc).encode()
+
+
+class SenEncoder(Encoder):
+    """``<Sen Type="SENTYPE">`` replies by the RECEIVE part (slots ``DEF_EStr``, ``RKorr.X`` ..., ``Stop``)."""
+
+    def __init__(self, config: EthernetConfig, precision: int = 4):
+        super().__init__("Sen", config.sentype, config.receive, precision)
+        self.sentype = config.sentype
+
+
+class RobEncoder(Encoder):
+    """``<Rob Type="KUKA">`` datagrams by the SEND part (slots ``RIst.X`` ..., ``Delay.D``)."""
+
+    def __init__(self, config: EthernetConfig, precision: int = 5):
+        super().__init__("Rob", "KUKA", config.send, precision)
+
+
+class SenDecoder:
+    """Parses ``<Sen>`` replies by the RECEIVE part: {tag: value} for every tag present.
+
+    A tag the reply lacks is absent from the result (the controller then applies HOLDON).
+    The same safety rules as for ``<Rob>``: size cap, no DTD, no entities, finite numbers.
+    """
+
+    def __init__(self, config: EthernetConfig, max_size: int = MAX_DATAGRAM):
+        self.max_size = max_size
+        self.sentype = config.sentype
+        self.channels = config.receive
+
+    def decode(self, data: bytes) -> tuple[int, str | None, dict[str, float | str]]:
+        if len(data) > self.max_size:
+            raise Rejected("oversize", f"{len(data)} bytes")
+        if b"<!" in data:
+            raise Rejected("dtd_or_entity")
+        try:
+            root = etree.fromstring(data, _PARSER)
+        except (etree.XMLSyntaxError, ValueError) as exc:
+            raise Rejected("malformed", str(exc)[:80]) from None
+        if root.tag != "Sen":
+            raise Rejected("not_sen", f"<{root.tag}>")
+        ipoc_el = root.find("IPOC")
+        try:
+            ipoc = int((ipoc_el.text or "").strip()) if ipoc_el is not None else -1
+        except ValueError:
+            raise Rejected("bad_ipoc") from None
+        if ipoc < 0:
+            raise Rejected("no_ipoc")
+        values: dict[str, float | str] = {}
+        for ch in self.channels:
+            el = root.find(ch.element)
+            if el is None:
+                continue
+            if ch.attributes:
+                if ch.tag.startswith("DEF_"):
+                    continue  # runtime groups are never received
+                raw = el.get(ch.attributes[0])
+                if raw is not None:
+                    values[ch.tag] = _number(raw, ch.type, ch.tag)
+            else:
+                text = (el.text or "").strip()
+                values[ch.tag] = text if ch.type == "STRING" else _number(text, ch.type, ch.tag)
+        return ipoc, root.get("Type") or root.get("TYPE"), values

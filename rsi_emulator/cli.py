@@ -1,0 +1,114 @@
+"""``rsi-emulator``: the KR C4, its robot and the specimen, talking RSI to a server."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import signal
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from rthshil.config import ConfigError
+from rthshil.rsi.ethernet import load_ethernet_config
+from rthshil.scenario import load_scenario
+from rthshil.transfer import ACTUATORS
+
+from .emulator import Emulator, EmulatorSettings
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rsi-emulator", description=__doc__)
+    p.add_argument("--server", default="127.0.0.1:49152", help="HOST:PORT of the RSI server")
+    p.add_argument("--actuator", default="ideal", choices=ACTUATORS)
+    p.add_argument("--motion-model", default="independent", choices=("independent", "pd", "computed-torque"))
+    p.add_argument("--pre-delay-ms", type=float, default=16.0, help="reply to motion, the protocol's cycle included")
+    p.add_argument("--post-delay-ms", type=float, default=16.0, help="motion to RIst")
+    p.add_argument("--jitter-ms", type=float, default=0.0, help="each datagram leaves up to this much late")
+    p.add_argument("--loss", type=float, default=0.0, help="probability a datagram is lost (each direction)")
+    p.add_argument("--duplicate", type=float, default=0.0, help="probability a datagram is sent twice")
+    p.add_argument("--reorder", type=float, default=0.0, help="probability a datagram is sent after the next")
+    p.add_argument("--cycle-ms", type=float, default=4.0, choices=(4.0, 12.0), help="4 (#IPO_FAST) or 12 (#IPO)")
+    p.add_argument("--ipoc-step", type=int, default=4)
+    p.add_argument("--timeout", type=int, default=100, help="late packets before RSITimeout")
+    p.add_argument("--timeout-mode", default="consecutive", choices=("consecutive", "cumulative"))
+    p.add_argument("--correction", default="absolute", choices=("absolute", "relative"),
+                   help="RSI_ON mode (the shipped KRL program uses #ABSOLUTE)")
+    p.add_argument("--duration", type=float, help="seconds; without it, until RSI stops or Ctrl-C")
+    p.add_argument("--ethernet-config", help="the Ethernet config XML (default: the shipped one)")
+    p.add_argument("--scenario", default="kist-table1", help="the specimen's scenario")
+    p.add_argument("--can", help="INTERFACE:CHANNEL for the simulated force sensor, e.g. virtual:rths, socketcan:vcan0")
+    p.add_argument("--sensor-base-id", type=lambda s: int(s, 0), default=0x20)
+    p.add_argument("--precise", action="store_true",
+                   help="spin the last 1.5 ms before each deadline: sub-0.1 ms period jitter for some CPU")
+    p.add_argument("--json", help="summary file (default: stdout)")
+    return p
+
+
+def _server(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ConfigError(f"--server takes HOST:PORT, got '{text}'")
+    return host, int(port)
+
+
+async def _run(args: argparse.Namespace) -> dict:
+    cfg = load_ethernet_config(args.ethernet_config)
+    opts = {"motion_model": args.motion_model} if args.actuator in ("kr16", "irb120") else {}
+    settings = EmulatorSettings(
+        server=_server(args.server), actuator=args.actuator, actuator_options=opts,
+        pre_delay_ms=args.pre_delay_ms, post_delay_ms=args.post_delay_ms, jitter_ms=args.jitter_ms,
+        loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, cycle_ms=args.cycle_ms,
+        ipoc_step=args.ipoc_step, timeout=args.timeout, timeout_mode=args.timeout_mode,
+        correction=args.correction, duration_s=args.duration, precise_timing=args.precise)
+    emu = Emulator(cfg, settings, load_scenario(args.scenario))
+    sensor = bus = None
+    if args.can:
+        import can
+
+        from ftsensor import SimulatedSensor
+
+        iface, _, channel = args.can.partition(":")
+        bus = can.Bus(interface=iface, channel=channel)
+        sensor = SimulatedSensor(bus, args.sensor_base_id, wrench=emu.wrench)
+        sensor.start()
+    loop = asyncio.get_running_loop()
+    task = asyncio.current_task()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            loop.add_signal_handler(sig, task.cancel)  # type: ignore[union-attr]
+        except (NotImplementedError, RuntimeError):
+            pass
+    print(f"rsi-emulator: {args.actuator}, pre {args.pre_delay_ms:g} ms + post {args.post_delay_ms:g} ms, "
+          f"{args.correction} corrections, cycle {args.cycle_ms:g} ms -> {args.server}", file=sys.stderr)
+    try:
+        return await emu.run()
+    except asyncio.CancelledError:
+        emu.stop_reason = "interrupted (RSI_OFF)"
+        return emu.summary()
+    finally:
+        if sensor is not None:
+            sensor.stop()
+        if bus is not None:
+            bus.shutdown()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        summary = asyncio.run(_run(args))
+    except (ConfigError, ValueError) as exc:
+        print(f"rsi-emulator: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps(summary, indent=2)
+    if args.json and args.json != "-":
+        Path(args.json).write_text(text + "\n")
+    else:
+        print(text)
+    c = summary["counters"]
+    print(f"rsi-emulator: {summary['cycles']} cycles, {c['matched']} replies matched, {c['late']} late, "
+          f"Delay {summary['delay_reported']}; stop: {summary['stop']}", file=sys.stderr)
+    return int(summary["exit_code"])

@@ -1,0 +1,242 @@
+"""The RSI client emulator on asyncio: the KR C4 side of the link, in software.
+
+Every cycle (4 ms ``#IPO_FAST`` or 12 ms ``#IPO``), on absolute deadlines (no drift):
+
+1. the reply that arrived for the datagram sent a cycle ago, if its IPOC matches, goes to the
+   controller model (:class:`~rsi_emulator.controller.RsiController`); none is a late packet;
+2. the correction in force enters the cell (:class:`~rsi_emulator.cell.Cell`), which simulates
+   robot and specimen on up to the next cycle;
+3. the next ``<Rob>`` datagram, built from the SEND part of the same Ethernet config the
+   server reads (RIst from the post-delayed flange pose, RSol, AIPos, Delay), leaves with
+   IPOC advanced by ``ipoc_step``, from an ephemeral port.
+
+Transport imperfections, each a setting: datagram loss (each direction), duplication,
+reordering (a datagram held back and sent after the next), and send jitter (each datagram
+leaves up to ``jitter_ms`` after its deadline). The specimen's force feeds a simulated CAN
+force sensor when a bus is given.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import random
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rthshil.rsi.codec import Rejected, RobEncoder, SenDecoder
+from rthshil.rsi.ethernet import EthernetConfig
+from rthshil.scenario import Scenario
+
+from .cell import Cell, CartesianRobot
+from .controller import PosCorr, PosCorrMon, RsiController, RsiStopped
+
+log = logging.getLogger("rsi_emulator")
+
+
+@dataclass(frozen=True)
+class EmulatorSettings:
+    server: tuple[str, int] = ("127.0.0.1", 49152)
+    actuator: str = "ideal"
+    actuator_options: dict = field(default_factory=dict)
+    pre_delay_ms: float = 16.0
+    post_delay_ms: float = 16.0
+    jitter_ms: float = 0.0
+    loss: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    cycle_ms: float = 4.0
+    ipoc_step: int = 4
+    ipoc_start: int = 115_859_599
+    timeout: int = 100
+    timeout_mode: str = "consecutive"
+    correction: str = "absolute"
+    duration_s: float | None = None
+    poscorr: PosCorr = field(default_factory=PosCorr)
+    monitor: PosCorrMon = field(default_factory=PosCorrMon)
+    seed: int = 1
+    status_every_s: float = 1.0
+    precise_timing: bool = False  # spin the last 1.5 ms to each deadline (asyncio sleeps wake up to 1 ms late)
+
+
+class Emulator(asyncio.DatagramProtocol):
+    def __init__(self, config: EthernetConfig, settings: EmulatorSettings, scenario: Scenario | None = None,
+                 status_stream=sys.stderr):
+        s = settings
+        if s.cycle_ms not in (4.0, 12.0):
+            raise ValueError("the RSI cycle is 4 ms (#IPO_FAST) or 12 ms (#IPO)")
+        for name in ("loss", "duplicate", "reorder"):
+            if not 0.0 <= getattr(s, name) < 1.0:
+                raise ValueError(f"{name} is a probability in [0, 1)")
+        self.config = config
+        self.s = s
+        self.cycle = s.cycle_ms * 1e-3
+        self.robot = CartesianRobot(s.actuator, **s.actuator_options)
+        self.cell = Cell(self.robot, s.pre_delay_ms * 1e-3, s.post_delay_ms * 1e-3, self.cycle, scenario)
+        self.controller = RsiController(config, s.correction, s.timeout, s.timeout_mode, s.poscorr, s.monitor)
+        self.encoder = RobEncoder(config)
+        self.decoder = SenDecoder(config)
+        self._slots = {name: i for i, name in enumerate(self.encoder.slots)}
+        self._values = [0.0] * len(self.encoder.slots)
+        self.rng = random.Random(s.seed)
+        self.status_stream = status_stream
+        self.transport: asyncio.DatagramTransport | None = None
+        self._replies: dict[int, dict] = {}
+        self._held_back: bytes | None = None
+        self.t_mono0 = time.monotonic()
+        self.counters = {"sent": 0, "replies": 0, "matched": 0, "late": 0, "lost_out": 0, "lost_in": 0,
+                         "duplicated": 0, "reordered": 0, "rejected_replies": 0, "type_mismatch": 0}
+        self.send_times: list[float] = []
+        self.log: list[tuple[float, float, float, float, float]] = []  # (t, corr Z, RIst Z, late, ...)
+        self.stop_reason: str | None = None
+        self.exit_code = 0
+
+    # -- wire ----------------------------------------------------------------------------------
+    def connection_made(self, transport) -> None:  # type: ignore[override]
+        self.transport = transport
+
+    def datagram_received(self, data: bytes, addr) -> None:
+        if self.s.loss and self.rng.random() < self.s.loss:
+            self.counters["lost_in"] += 1
+            return
+        try:
+            ipoc, typ, values = self.decoder.decode(data)
+        except Rejected:
+            self.counters["rejected_replies"] += 1
+            return
+        if typ != self.config.sentype:
+            self.counters["type_mismatch"] += 1  # the controller ignores a reply of the wrong Type
+            return
+        self.counters["replies"] += 1
+        self._replies[ipoc] = values
+
+    def error_received(self, exc: Exception) -> None:
+        pass  # ICMP port unreachable while the server is not up: the reply is simply late
+
+    def _send(self, data: bytes) -> None:
+        s, c = self.s, self.counters
+        if s.loss and self.rng.random() < s.loss:
+            c["lost_out"] += 1
+            return
+        if s.reorder and self._held_back is None and self.rng.random() < s.reorder:
+            self._held_back = data
+            c["reordered"] += 1
+            return
+        self.transport.sendto(data)  # type: ignore[union-attr]
+        c["sent"] += 1
+        if s.duplicate and self.rng.random() < s.duplicate:
+            self.transport.sendto(data)  # type: ignore[union-attr]
+            c["duplicated"] += 1
+        if self._held_back is not None and self._held_back is not data:
+            self.transport.sendto(self._held_back)  # type: ignore[union-attr]
+            self._held_back = None
+
+    # -- the controller's cycle --------------------------------------------------------------------
+    def build(self, ipoc: int, t: float, correction: tuple[float, ...]) -> bytes:
+        start = self.robot.start_mm
+        meas = self.cell.measured_offset_mm(t)
+        v, sl = self._values, self._slots
+        for i, axis in enumerate("XYZ"):
+            if f"RIst.{axis}" in sl:
+                v[sl[f"RIst.{axis}"]] = start[i] + meas[i]
+            if f"RSol.{axis}" in sl:
+                v[sl[f"RSol.{axis}"]] = start[i] + correction[i]
+        for i, axis in enumerate("ABC"):
+            for grp in ("RIst", "RSol"):
+                if f"{grp}.{axis}" in sl:
+                    v[sl[f"{grp}.{axis}"]] = start[3 + i] + (correction[3 + i] if grp == "RSol" else 0.0)
+        joints = self.robot.joints_deg()
+        for i in range(6):
+            for grp in ("AIPos", "ASPos"):
+                if f"{grp}.A{i + 1}" in sl:
+                    v[sl[f"{grp}.A{i + 1}"]] = joints[i]
+        if "Delay.D" in sl:
+            v[sl["Delay.D"]] = self.controller.late_total
+        return self.encoder.encode(ipoc, v)
+
+    async def run(self) -> dict:
+        loop = asyncio.get_running_loop()
+        s = self.s
+        self.transport, _ = await loop.create_datagram_endpoint(lambda: self, remote_addr=s.server)
+        self.t_mono0 = time.monotonic()
+        next_status = s.status_every_s
+        k = 0
+        ipoc = s.ipoc_start
+        correction: tuple[float, ...] = (0.0,) * 6
+        last_status = dict(sent=0, late=0)
+        try:
+            self._send(self.build(ipoc, 0.0, correction))
+            self.send_times.append(time.monotonic())
+            while True:
+                k += 1
+                t = k * self.cycle
+                deadline = self.t_mono0 + t
+                delay = deadline - time.monotonic()
+                if s.precise_timing:
+                    if delay > 1.5e-3:
+                        await asyncio.sleep(delay - 1.5e-3)
+                    while time.monotonic() < deadline:
+                        pass
+                elif delay > 0:
+                    await asyncio.sleep(delay)
+                # 1. the reply to the datagram of the previous cycle
+                reply = self._replies.pop(ipoc, None)
+                if self._replies:
+                    self._replies = {i: r for i, r in self._replies.items() if i > ipoc}
+                if reply is None:
+                    self.counters["late"] += 1
+                else:
+                    self.counters["matched"] += 1
+                correction = self.controller.end_cycle(reply)
+                # 2. the cell: this correction is in force from the datagram it answers
+                self.cell.push_correction(t - self.cycle, correction[:3])
+                self.cell.advance_to(t + self.cycle)
+                self.log.append((t, correction[2], self.cell.measured_offset_mm(t)[2],
+                                 float(self.controller.late_total), self.cell.force_at(t)))
+                # 3. the next datagram
+                ipoc += s.ipoc_step
+                data = self.build(ipoc, t, correction)
+                if s.jitter_ms > 0:
+                    loop.call_later(self.rng.uniform(0.0, s.jitter_ms) * 1e-3, self._send, data)
+                else:
+                    self._send(data)
+                self.send_times.append(time.monotonic())
+                if t >= next_status:
+                    next_status += s.status_every_s
+                    c = self.counters
+                    print(f"rsi-emulator: t {t:7.2f} s  cycles {k:6d}  late {c['late'] - last_status['late']:4d}/s  "
+                          f"Delay {self.controller.late_total:5d}  correction Z {correction[2]:+8.3f} mm",
+                          file=self.status_stream, flush=True)
+                    last_status = dict(sent=c["sent"], late=c["late"])
+                if s.duration_s is not None and t >= s.duration_s:
+                    self.stop_reason = "RSI_OFF (duration reached)"
+                    break
+        except RsiStopped as stop:
+            self.stop_reason = stop.message
+            self.exit_code = 2 if stop.error else 0
+            print(f"rsi-emulator: {stop.message}", file=self.status_stream, flush=True)
+        finally:
+            if self.transport is not None:
+                self.transport.close()
+        return self.summary()
+
+    def summary(self) -> dict:
+        periods = np.diff(np.array(self.send_times)) * 1e3 if len(self.send_times) > 2 else np.array([])
+        period = {}
+        if periods.size:
+            period = {"mean_ms": float(periods.mean()),
+                      "p99_jitter_ms": float(np.percentile(np.abs(periods - self.s.cycle_ms), 99)),
+                      "max_ms": float(periods.max())}
+        return {"stop": self.stop_reason, "exit_code": self.exit_code, "cycles": len(self.send_times),
+                "delay_reported": self.controller.late_total, "counters": dict(self.counters),
+                "period": period, "correction_mode": self.s.correction, "actuator": self.s.actuator,
+                "pre_delay_ms": self.s.pre_delay_ms, "post_delay_ms": self.s.post_delay_ms,
+                "message": self.controller.message}
+
+    def wrench(self) -> tuple[float, float, float, float, float, float]:
+        """The specimen's force on the sensor now (Fz: positive pulling the flange down)."""
+        return (0.0, 0.0, self.cell.force_at(time.monotonic() - self.t_mono0), 0.0, 0.0, 0.0)
