@@ -340,6 +340,15 @@ class FTSensor:
                 return s
         return None
 
+    def valid_sample_at(self, t: float, max_back: int = 256) -> Sample | None:
+        """The newest *valid* sample taken at or before ``t`` (looking back ``max_back`` samples)."""
+        hist, cap = self._history, len(self._history)
+        for i in range(self._n - 1, max(-1, self._n - min(cap, max_back) - 1), -1):
+            s = hist[i % cap]
+            if s is not None and s.t <= t and s.flags == SampleFlag.OK:
+                return s
+        return None
+
     def latency_percentiles(self, qs: tuple[float, ...] = (50, 90, 99, 99.9)) -> dict[str, float]:
         n = min(self._lat_n, len(self._latency))
         if n == 0:

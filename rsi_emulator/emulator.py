@@ -94,6 +94,7 @@ class Emulator(asyncio.DatagramProtocol):
         self.log: list[tuple[float, float, float, float, float]] = []  # (t, corr Z, RIst Z, late, ...)
         self.stop_reason: str | None = None
         self.exit_code = 0
+        self.stop_requested = False  # set from outside: RSI_OFF at the next cycle
 
     # -- wire ----------------------------------------------------------------------------------
     def connection_made(self, transport) -> None:  # type: ignore[override]
@@ -214,6 +215,9 @@ class Emulator(asyncio.DatagramProtocol):
                     last_status = dict(sent=c["sent"], late=c["late"])
                 if s.duration_s is not None and t >= s.duration_s:
                     self.stop_reason = "RSI_OFF (duration reached)"
+                    break
+                if self.stop_requested:
+                    self.stop_reason = "RSI_OFF (requested)"
                     break
         except RsiStopped as stop:
             self.stop_reason = stop.message

@@ -219,7 +219,35 @@ def bench_actuators(steps: int = 4000) -> list[dict[str, Any]]:
     return out
 
 
+def cmd_bench_latency(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from .latency import report, run_latency
+
+    if bool(args.target) == bool(args.emulate):
+        raise ConfigError("bench latency takes either --target ROBOT[:PORT] (a real KR C4) or --emulate")
+    actuator = args.actuator or "ideal"
+    robot, port = _host_port(args.target, 49152) if args.target else ("127.0.0.1", 0)
+    opts = {"motion_model": args.motion_model} if actuator in ("kr16", "irb120") else {}
+    run = asyncio.run(run_latency(args.duration, args.emulate, robot, port, actuator, args.pre_delay_ms,
+                                  args.post_delay_ms, actuator_options=opts))
+    out = report(run, args.expect_ms, args.tolerance_ms)
+    out["actuator"] = actuator if args.emulate else "real robot"
+    if args.plots:
+        from .plots import latency_trace
+
+        out["plots"] = [str(latency_trace(run["result"], Path(args.plots) / "latency_command_vs_measured.png"))]
+    _write_json(args.json, out)
+    axes = ", ".join(f"{k} {v['delay_ms']:.2f} ms" for k, v in out["axes"].items())
+    print(f"total delay {out['estimated_delay_ms']:.2f} ms ({axes}); {out['packets']} packets, lost {out['lost']}, "
+          f"late {out['late']}; expected {args.expect_ms:g} +- {args.tolerance_ms:g} ms: {out['verdict']}",
+          file=sys.stderr)
+    return 0 if out["verdict"] == "PASS" else 1
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.what == "latency":
+        return cmd_bench_latency(args)
     if args.what == "rsi":
         from .rsi.bench import run as bench_rsi
 
@@ -229,6 +257,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         _write_json(args.json, {"benchmark": "one 1 kHz actuator step (us), 4000 steps of a 0.25 Hz heave",
                                 "results": bench_actuators()})
         return 0
+    args.actuator = args.actuator or "second-order"
     cmd = [sys.executable, "-m", "rthshil", "virtual", "--scenario", args.scenario,
            "--actuator", args.actuator, "--delay-ms", str(args.delay_ms), "--trials", str(args.trials),
            "--quiet", "--json", "-"]
@@ -256,6 +285,38 @@ def cmd_bench(args: argparse.Namespace) -> int:
         "target_realtime_factor": 20 if args.actuator in ("kr16", "irb120", "stewart") else 50,
     })
     return 0
+
+
+def cmd_loopback(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from .loopback import print_line, run_loopback
+
+    scenario = _scenario_from_args(args)
+    opts = {"motion_model": args.motion_model} if args.actuator in ("kr16", "irb120") else {}
+    if args.can and args.can != "virtual":
+        raise ConfigError("this loopback runs in one process on python-can's virtual bus; for a kernel bus run "
+                          "rthshil serve --task rths --can socketcan:vcan0 and rsi-emulator --can socketcan:vcan0")
+    print(f"rthshil loopback: {scenario.name}, {args.actuator}, tau = {args.delay_ms:g} ms each side, "
+          f"{args.trials} trials (RSI over UDP 127.0.0.1, CAN on the virtual bus)", file=sys.stderr)
+    result = asyncio.run(run_loopback(scenario, args.actuator, args.delay_ms, args.trials, opts, args.record,
+                                      args.settle_s, args.return_s, None if args.quiet else print_line))
+    out = result.as_dict()
+    if args.plots:
+        from . import plots
+
+        d = Path(args.plots)
+        d.mkdir(parents=True, exist_ok=True)
+        c = result.campaign
+        out["plots"] = [str(plots.fig4(c, c.reference, d / "loopback_fig4_interface.png")),
+                        str(plots.fig5b([("loopback", c)], d / "loopback_convergence.png")),
+                        str(plots.tracking_error([("loopback", c)], d / "loopback_tracking_error.png"))]
+    _write_json(args.json, out)
+    t = out["trials"]
+    print(f"loopback: {len(t)} trials, e_rms_rel {t[0]['e_rms_rel']:.3e} -> {t[-1]['e_rms_rel']:.3e}, "
+          f"late packets {out['late_packets']}, RSI timeouts {out['rsi_timeouts']}, "
+          f"reply p99 {out['latency'].get('p99_us')} us", file=sys.stderr)
+    return 1 if out.get("fault") else 0
 
 
 def _host_port(text: str, default_port: int) -> tuple[str, int]:
@@ -401,6 +462,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p)
     p.set_defaults(func=cmd_scenario)
 
+    p = sub.add_parser("loopback", help="the fully emulated experiment: server + emulator + sensor, real UDP and CAN")
+    _add_scenario_args(p)
+    p.add_argument("--actuator", default="kr16", choices=ACTUATORS)
+    p.add_argument("--motion-model", default="independent", choices=("independent", "pd", "computed-torque"))
+    p.add_argument("--delay-ms", type=float, default=10.0, help="pre- and post-processing delay, each side")
+    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--settle-s", type=float, default=0.5, help="rest at the start pose before each trial")
+    p.add_argument("--return-s", type=float, default=1.0, help="return to the start pose after each trial")
+    p.add_argument("--can", default="virtual", help="virtual (in one process)")
+    p.add_argument("--record", help="per-cycle CSV record of the server")
+    p.add_argument("--json", help="result file ('-' for stdout)")
+    p.add_argument("--plots", help="folder for the PNG figures")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_loopback)
+
     p = sub.add_parser("serve", help="the RSI server: answer a KR C4 (or the emulator) every cycle")
     p.add_argument("--task", choices=("hold", "sine", "rths"), default="hold")
     p.add_argument("--config", help="the cell's TOML (deploy/rthshil.toml); default: shipped settings")
@@ -416,10 +492,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("bench", help="benchmarks that print JSON")
-    p.add_argument("what", choices=("virtual", "actuators", "rsi"))
+    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency"))
     p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
+    p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
+    p.add_argument("--emulate", action="store_true", help="latency: run against the emulator")
+    p.add_argument("--motion-model", default="independent", choices=("independent", "pd", "computed-torque"))
+    p.add_argument("--pre-delay-ms", type=float, default=16.0)
+    p.add_argument("--post-delay-ms", type=float, default=16.0)
+    p.add_argument("--duration", type=float, default=90.0, help="latency: seconds of sine")
+    p.add_argument("--expect-ms", type=float, default=32.0)
+    p.add_argument("--tolerance-ms", type=float, default=2.0)
+    p.add_argument("--plots", help="latency: folder for the commanded-vs-measured figure")
     p.add_argument("--scenario", default="kist-table1")
-    p.add_argument("--actuator", default="second-order")
+    p.add_argument("--actuator", help="virtual: default second-order; latency: default ideal")
     p.add_argument("--delay-ms", type=float, default=10.0)
     p.add_argument("--trials", type=int, default=20)
     p.add_argument("--repeat", type=int, default=3)

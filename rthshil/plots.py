@@ -83,3 +83,28 @@ def tracking_error(results: Sequence[tuple[str, CampaignResult]], path: Path) ->
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def latency_trace(result: dict, path: Path) -> Path:
+    """The latency benchmark: commanded versus measured motion per axis (the first 3 s after the fade-in)."""
+    plt = _pyplot()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    t, c, m = result["t"], result["command"], result["measured"]
+    t_start = t[0] + 1.5
+    sel = (t >= t_start) & (t <= t_start + 3.0)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for i, (ax, name) in enumerate(zip(axes, "XYZ")):
+        ax.plot(t[sel], c[sel, i], "-", lw=1.0, label="commanded")
+        ax.plot(t[sel], m[sel, i], "--", lw=1.0, label="measured (RIst)")
+        info = result["axes"].get(name)
+        ax.set_ylabel(f"{name} (mm)")
+        if info:
+            ax.set_title(f"{name}: delay {info['delay_ms']:.2f} ms, gain {info['gain']:.3f}", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("robot time (s)")
+    fig.suptitle(f"total delay {result['estimated_delay_ms']:.2f} ms")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -159,16 +159,11 @@ class VirtualExperiment:
             steps += rec.steps_done
             first = first or rec
             last = rec
-            dev = float(np.max(np.abs(rec.z_cycle[: rec.cycles_done] - self.loop.z0)))
-            stable = rec.cycles_done == self.loop.cycles and math.isfinite(dev)
-            stable = stable and self.fault is None
-            down, up = rec.e_rms_by_direction()
-            s = TrialSummary(j, rec.e_rms_rel(), rec.e_max(), rec.npc_max_force(),
-                             rec.npc_energy(self.dt), dev, stable, down, up)
+            s = summarize_trial(j, rec, self.loop.z0, self.dt, self.loop.cycles, self.fault is None)
             summaries.append(s)
             if progress:
                 progress(s)
-            if not stable:
+            if not s.stable:
                 diverged = True
                 break
         assert first is not None and last is not None
@@ -178,6 +173,15 @@ class VirtualExperiment:
             wall_s=time.perf_counter() - t_wall, diverged=diverged, fault=self.fault,
             limit_violations=getattr(self.actuator, "limit_violations", 0),
         )
+
+
+def summarize_trial(trial: int, rec: TrialRecord, z0: float, dt: float, cycles: int, ok: bool = True) -> TrialSummary:
+    """The per-trial figures that the virtual and the loopback experiments both report."""
+    dev = float(np.max(np.abs(rec.z_cycle[: rec.cycles_done] - z0))) if rec.cycles_done else math.nan
+    stable = ok and rec.cycles_done == cycles and math.isfinite(dev)
+    down, up = rec.e_rms_by_direction()
+    return TrialSummary(trial, rec.e_rms_rel(), rec.e_max(), rec.npc_max_force(), rec.npc_energy(dt), dev,
+                        stable, down, up)
 
 
 def print_progress(s: TrialSummary, stream=sys.stderr) -> None:

@@ -84,6 +84,7 @@ class SineTask:
         self.finished = False
         self.fault: str | None = None
         self.commanded: list[tuple[float, float, float, float]] = []  # (t_robot, X, Y, Z) mm
+        self.measured: list[tuple[float, float, float, float]] = []  # (t_robot, RIst X, Y, Z) mm
 
     def command(self, t: float) -> tuple[float, float, float]:
         s = self.s
@@ -97,6 +98,9 @@ class SineTask:
     def on_cycle(self, msg, t_robot, cycles, t_arrival):
         x, y, z = self.command(t_robot)
         self.commanded.append((t_robot, x, y, z))
+        pose = msg.pose("RIst")
+        if pose is not None:
+            self.measured.append((t_robot, pose[0], pose[1], pose[2]))
         if t_robot >= self.s.duration_s:
             self.finished = True
         return (x, y, z, 0.0, 0.0, 0.0)
@@ -114,12 +118,17 @@ class ForceChannel:
 
     ``F' = sign * wrench[component] + offset_n``. Tare the sensor with the specimen hanging
     free and set ``offset_n`` to its weight (m_exp g), or tare with nothing attached.
+
+    Each 1 kHz step takes the newest valid sample at or before its instant. One older than
+    ``stale_after_s`` is counted as stale; when the newest valid force is older than
+    ``fault_after_s`` the task faults and the robot is stopped.
     """
 
     component: int = 2
     sign: float = 1.0
     offset_n: float = 0.0
-    max_invalid_in_a_row: int = 20
+    stale_after_s: float = 0.0025
+    fault_after_s: float = 0.05
 
 
 @dataclass
@@ -162,7 +171,6 @@ class RthsTask:
         self._z_start_mm: float | None = None
         self._last_f = scenario.static_interface_force_n
         self._invalid = 0
-        self._invalid_run = 0
         self._corr_z = 0.0
         self._return_from = 0.0
         self._forces: list[float] = []
@@ -191,7 +199,7 @@ class RthsTask:
                 self._corr_z = 0.0
                 if self.trial >= self.trials:
                     self.phase, self.finished = "done", True
-                    log.info("rths: %d trials done", self.trial)
+                    log.debug("rths: %d trials done", self.trial)
                 else:
                     self.phase, self.phase_t0 = "settle", t_robot
             return self._z_only(self._corr_z)
@@ -202,7 +210,7 @@ class RthsTask:
         self.phase, self.phase_t0 = "trial", t_robot
         self._invalid = 0
         self.loop.start_trial()
-        log.info("rths: trial %d starts", self.trial)
+        log.debug("rths: trial %d starts", self.trial)
 
     def _trial_cycle(self, z_mm: float, cycles: int, t_arrival: float, t_robot: float) -> tuple[float, ...]:
         loop, dt = self.loop, self.dt
@@ -215,18 +223,16 @@ class RthsTask:
             forces.clear()
             fc = self.force
             for i in range(n):
-                s = self.sensor.sample_at(t_arrival - (n - i) * dt)
-                f = math.nan if s is None or not s.valid else fc.sign * s.wrench[fc.component] + fc.offset_n
-                if f != f:
+                t_i = t_arrival - (n - i) * dt
+                s = self.sensor.valid_sample_at(t_i)
+                age = t_i - s.t if s is not None else math.inf
+                if age > fc.stale_after_s:
                     self._invalid += 1
-                    self._invalid_run += 1
-                    if self._invalid_run > fc.max_invalid_in_a_row:
-                        self.fault = f"force sensor: {self._invalid_run} invalid samples in a row"
-                    f = self._last_f  # hold the last valid force, and count it
-                else:
-                    self._invalid_run = 0
-                    self._last_f = f
-                forces.append(f)
+                    if age > fc.fault_after_s:
+                        self.fault = f"force sensor: no valid force for {age * 1e3:.0f} ms"
+                if s is not None:
+                    self._last_f = fc.sign * s.wrench[fc.component] + fc.offset_n
+                forces.append(self._last_f)
             zad = loop.cycle(z_meas, forces)
         self._corr_z = (zad - self.z0) * 1e3
         if loop.finished:
@@ -240,7 +246,7 @@ class RthsTask:
         self.results.append(RthsTrial(
             self.trial, rec.e_rms_rel() if n > 2 else math.nan, rec.e_max() if n else math.nan,
             rec.npc_max_force(), rec.npc_energy(self.dt), self._invalid, completed))
-        log.info("rths: trial %d %s, e_rms_rel %.3e", self.trial, "done" if completed else "aborted",
+        log.debug("rths: trial %d %s, e_rms_rel %.3e", self.trial, "done" if completed else "aborted",
                  self.results[-1].e_rms_rel)
         self.phase, self.phase_t0 = "return", t_robot
         self._return_from = self._corr_z
