@@ -107,7 +107,6 @@ class Cell:
         self.post = [TransportDelay(post_delay_s, 8192) for _ in range(3)]
         self.specimen = Specimen(scenario) if scenario is not None else None
         self.z0 = scenario.z0 if scenario is not None else 0.0
-        self.force_history = TransportDelay(0.0, 8192)
         self.reset()
 
     def reset(self) -> None:
@@ -119,11 +118,12 @@ class Cell:
         self.t = 0.0  # simulated up to here
         self._k = 0
         self.t_last_correction = -math.inf
-        f0 = self.specimen.force if self.specimen is not None else 0.0
         if self.specimen is not None:
             self.specimen.reset()
-        self.force_history.reset(f0)
-        self.force_history.push(0.0, f0)
+        # F at t = k dt in slot k. The simulated sensor reads it from its own thread while the
+        # emulator appends: list appends and index reads are atomic, so no search state is
+        # shared between the threads.
+        self._forces = [self.specimen.force if self.specimen is not None else 0.0]
 
     def push_correction(self, t: float, offset_mm: tuple[float, float, float]) -> None:
         """The correction in force for the datagram at time ``t`` (after limits and mode)."""
@@ -145,8 +145,7 @@ class Cell:
             robot.step(tuple(d.value(t) for d in self.pre))  # type: ignore[arg-type]
             off = robot.offset_mm()
             if spec is not None:
-                f = spec.step(dt, self.z0 + off[2] * 1e-3, robot.vertical_velocity())
-                self.force_history.push(t, f)
+                self._forces.append(spec.step(dt, self.z0 + off[2] * 1e-3, robot.vertical_velocity()))
             for d, v in zip(self.post, off):
                 d.push(t, v)
             self.t = t
@@ -156,5 +155,13 @@ class Cell:
         return tuple(d.value(t) for d in self.post)  # type: ignore[return-value]
 
     def force_at(self, t: float) -> float:
-        """The specimen's interface force (N) at time ``t`` (held beyond what is simulated)."""
-        return self.force_history.value(t)
+        """The specimen's interface force (N) at time ``t``, interpolated between 1 ms steps
+        (held beyond what is simulated). Safe to call from another thread."""
+        forces = self._forces
+        n = len(forces)
+        x = t / self.dt
+        k = int(x) if x > 0 else 0
+        if k >= n - 1:
+            return forces[n - 1]
+        a = forces[k]
+        return a + (forces[k + 1] - a) * (x - k)

@@ -200,3 +200,16 @@ def test_probe_with_a_simulated_sensor_reports_its_figures(tmp_path):
     # the simulated sensor carries a constant 30 N: tare under it zeroes it
     assert d["mean_wrench"]["Fz_n"] == pytest.approx(0.0, abs=0.2)
     assert {"p50_us", "p99_us"} <= set(d["latency"])
+
+
+async def test_valid_sample_at_skips_invalid_samples():
+    async def body(sensor, sim):
+        good = await sensor.poll()
+        sim.faults.drop_every = 1  # every reply dropped from now on
+        bad = await sensor.poll()
+        assert not bad.valid and sensor.sample_at(bad.t + 1e-6) is bad
+        assert sensor.valid_sample_at(bad.t + 1e-6) is good
+        assert sensor.valid_sample_at(good.t - 1.0) is None
+        return sensor
+
+    await _with_sensor("validat", {"faults": Faults()}, body, reply_timeout_s=0.003)

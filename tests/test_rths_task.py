@@ -90,3 +90,30 @@ async def test_rths_task_runs_trials_over_udp_with_the_can_sensor(table1, tmp_pa
     assert min(task.records[0].force_meas) < -5.0
     data = np.loadtxt(rec_path, delimiter=",", skiprows=1)
     assert len(data) > 400 and np.isfinite(data[:, 2]).sum() > 400
+
+
+def test_force_age_rule_holds_the_last_force_and_faults_when_it_is_too_old(table1):
+    from types import SimpleNamespace
+
+    from rthshil.rsi.codec import RobMessage
+
+    class Sensor:
+        def __init__(self):
+            self.samples = []
+
+        def valid_sample_at(self, t):
+            ok = [s for s in self.samples if s.t <= t]
+            return ok[-1] if ok else None
+
+    sensor = Sensor()
+    sc = table1
+    task = RthsTask(sc, sensor, trials=1, settle_s=0.0, return_s=0.0, force=ForceChannel(fault_after_s=0.05))
+    f0 = sc.static_interface_force_n
+    sensor.samples.append(SimpleNamespace(t=0.0, wrench=(0, 0, f0, 0, 0, 0)))
+    msg = RobMessage(1, "KUKA", {"RIst": (0, 0, 900.0, 0, 0, 0)})
+    task.on_cycle(msg, 0.0, 1, 0.0)  # settle -> trial
+    task.on_cycle(msg, 0.004, 1, 0.004)  # cycle 0
+    task.on_cycle(msg, 0.008, 1, 0.008)  # forces 4..7 ms old: stale, held, no fault
+    assert task.fault is None and task._invalid >= 1
+    task.on_cycle(msg, 0.1, 1, 0.1)  # the newest valid force is ~100 ms old
+    assert "no valid force" in task.fault
