@@ -319,6 +319,21 @@ def cmd_loopback(args: argparse.Namespace) -> int:
     return 1 if out.get("fault") else 0
 
 
+def cmd_doctor(args: argparse.Namespace) -> int:
+    from .doctor import run_doctor
+
+    d = run_doctor(args.config, args.offline)
+    for f in d.findings:
+        if f.ok:
+            print(f"  ok       {f.what}")
+        else:
+            print(f"  PROBLEM  {f.what}\n           fix: {f.fix}")
+    n = len(d.problems)
+    print(f"{'no problems' if n == 0 else f'{n} problem(s)'}"
+          f"{' (host not checked: --offline)' if args.offline else ''}")
+    return 1 if n else 0
+
+
 def _host_port(text: str, default_port: int) -> tuple[str, int]:
     host, sep, port = text.rpartition(":")
     if not sep:
@@ -476,6 +491,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plots", help="folder for the PNG figures")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_loopback)
+
+    p = sub.add_parser("doctor", help="check that the cell's TOML, Ethernet XML, signal flow and KRL agree; and the host")
+    p.add_argument("--config", required=True, help="the cell's TOML, e.g. deploy/rthshil.toml")
+    p.add_argument("--offline", action="store_true", help="check the files only, not this host")
+    p.set_defaults(func=cmd_doctor)
 
     p = sub.add_parser("serve", help="the RSI server: answer a KR C4 (or the emulator) every cycle")
     p.add_argument("--task", choices=("hold", "sine", "rths"), default="hold")

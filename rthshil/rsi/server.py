@@ -187,7 +187,7 @@ class RsiServer(asyncio.DatagramProtocol):
                     corr = self.last_corr
                 if self.task.fault and not self.fault:
                     self.fault = self.task.fault
-                if self.fault:
+                if self.fault or self.task.finished:  # a finished task ends RSI_MOVECORR with Stop
                     self.stop = True
             else:
                 corr = self.last_corr
@@ -284,14 +284,19 @@ class RsiServer(asyncio.DatagramProtocol):
 
 
 async def serve(server: RsiServer, host: str, port: int, duration_s: float | None = None,
-                status_every_s: float = 1.0, stop_when_finished: bool = True) -> dict:
-    """Run ``server`` on ``host:port`` until the task finishes, ``duration_s`` passes or cancel."""
+                status_every_s: float = 1.0, stop_when_finished: bool = True, stop_grace_s: float = 0.3) -> dict:
+    """Run ``server`` on ``host:port`` until the task finishes, ``duration_s`` passes or cancel.
+
+    A finished task keeps being answered with ``Stop`` for ``stop_grace_s``, so that the
+    controller's RSI_MOVECORR returns normally instead of timing out.
+    """
     loop = asyncio.get_running_loop()
     transport, _ = await loop.create_datagram_endpoint(lambda: server, local_addr=(host, port))
     server.freeze()  # before the first datagram
     t0 = time.monotonic()
     next_status = t0 + status_every_s
     seen = 0
+    finished_at: float | None = None
     try:
         while True:
             await asyncio.sleep(min(0.05, server.watchdog_s / 2))
@@ -312,7 +317,10 @@ async def serve(server: RsiServer, host: str, port: int, duration_s: float | Non
             if duration_s is not None and now - t0 >= duration_s:
                 break
             if stop_when_finished and server.task.finished:
-                break
+                if finished_at is None:
+                    finished_at = now
+                if now - finished_at >= stop_grace_s:
+                    break
     finally:
         transport.close()
         server.thaw()

@@ -18,8 +18,13 @@ from .tasks import ForceChannel, SineSettings
 @dataclass(frozen=True)
 class ServerSection:
     listen: str = "0.0.0.0"  # address to bind; the port comes from the Ethernet config
+    port: int = 0  # the port the controller is set up for (0: take the Ethernet config's)
+    sentype: str = ""  # the SENTYPE the controller is set up for ("": take the config's)
     robot: str = "127.0.0.1"  # the KR C4's RSI address: replies go to it only
     ethernet_config: str = ""  # empty: the shipped RTHS_RSI_ETHERNET.xml
+    signal_flow: str = ""  # the .rsix (RSI 4+) or .rsi.xml (RSI 3), for rthshil doctor
+    krl_program: str = ""  # the KRL .src, for rthshil doctor
+    correction: str = "absolute"  # the RSI_ON mode the tasks are written for
     cycle_ms: float = 4.0  # 4 for #IPO_FAST, 12 for #IPO
     watchdog_ms: float = 100.0
     record_dir: str = "records"
