@@ -46,6 +46,21 @@ class RobMessage:
         return v if isinstance(v, tuple) else None
 
 
+def parse_safely(data: bytes, root_tag: str, max_size: int) -> etree._Element:
+    """Parse one datagram: size cap, no DTD or entities, no network; the root must be ``root_tag``."""
+    if len(data) > max_size:
+        raise Rejected("oversize", f"{len(data)} bytes")
+    if b"<!" in data:  # DOCTYPE, ENTITY, CDATA: never sent by a controller or a server
+        raise Rejected("dtd_or_entity")
+    try:
+        root = etree.fromstring(data, _PARSER)
+    except (etree.XMLSyntaxError, ValueError) as exc:
+        raise Rejected("malformed", str(exc)[:80]) from None
+    if root.tag != root_tag:
+        raise Rejected(f"not_{root_tag.lower()}", f"<{root.tag}>")
+    return root
+
+
 class RobDecoder:
     """Parses ``<Rob>`` datagrams by the SEND part of an Ethernet config."""
 
@@ -54,16 +69,7 @@ class RobDecoder:
         self.elements = config.send_elements()
 
     def decode(self, data: bytes) -> RobMessage:
-        if len(data) > self.max_size:
-            raise Rejected("oversize", f"{len(data)} bytes")
-        if b"<!" in data:  # DOCTYPE, ENTITY, CDATA: never sent by a controller
-            raise Rejected("dtd_or_entity")
-        try:
-            root = etree.fromstring(data, _PARSER)
-        except (etree.XMLSyntaxError, ValueError) as exc:
-            raise Rejected("malformed", str(exc)[:80]) from None
-        if root.tag != "Rob":
-            raise Rejected("not_rob", f"<{root.tag}>")
+        root = parse_safely(data, "Rob", self.max_size)
         ipoc_el = root.find("IPOC")
         if ipoc_el is None or ipoc_el.text is None:
             raise Rejected("empty" if len(root) == 0 else "no_ipoc")
@@ -190,16 +196,7 @@ class SenDecoder:
         self.channels = config.receive
 
     def decode(self, data: bytes) -> tuple[int, str | None, dict[str, float | str]]:
-        if len(data) > self.max_size:
-            raise Rejected("oversize", f"{len(data)} bytes")
-        if b"<!" in data:
-            raise Rejected("dtd_or_entity")
-        try:
-            root = etree.fromstring(data, _PARSER)
-        except (etree.XMLSyntaxError, ValueError) as exc:
-            raise Rejected("malformed", str(exc)[:80]) from None
-        if root.tag != "Sen":
-            raise Rejected("not_sen", f"<{root.tag}>")
+        root = parse_safely(data, "Sen", self.max_size)
         ipoc_el = root.find("IPOC")
         try:
             ipoc = int((ipoc_el.text or "").strip()) if ipoc_el is not None else -1
