@@ -134,6 +134,8 @@ def cmd_virtual(args: argparse.Namespace) -> int:
                 print(f"rthshil: {label}: {result.fault}", file=sys.stderr)
             runs.append((label, result))
     wall = time.perf_counter() - t_start
+    if args.record:
+        write_record(runs[-1][1].last, args.record)
     results = [r.as_dict() | {"label": label} for label, r in runs]
     simulated = sum(r["simulated_s"] for r in results)
     if len(results) == 1:
@@ -167,6 +169,72 @@ def cmd_virtual(args: argparse.Namespace) -> int:
         f"({simulated / wall:.0f}x real time) -> {args.json}",
         file=sys.stderr,
     )
+    return 0
+
+
+def write_record(rec, path: str) -> None:
+    """A virtual trial in the server's per-cycle CSV format (rthshil.rsi.recorder)."""
+    import math
+
+    from .rsi.recorder import Recorder
+
+    r = Recorder(path)
+    every = max(1, round(rec.t_cycle[1] / (rec.t_step[1] - rec.t_step[0]))) if len(rec.t_cycle) > 1 else 1
+    for k in range(rec.cycles_done):
+        i = min(k * every, rec.steps_done - 1)
+        r.record(k, float(rec.t_cycle[k]), float(rec.z_cycle[k]), float(rec.z_command[k]), float(rec.z_meas[k]),
+                 float(rec.force_meas[i]), float(rec.force_damping[i]), math.nan, 0)
+    r.close()
+
+
+def cmd_nonlinearity(args: argparse.Namespace) -> int:
+    from .analysis.nonlinearity import Settings, histograms, score
+
+    seeds = tuple(range(args.seeds))
+    if args.demo:
+        from .analysis.demo import lanl_frame
+
+        out = lanl_frame(Settings(lags=args.lags, stride=args.stride, seeds=seeds), Path(args.plots) if args.plots else None,
+                         progress=lambda line: print(line, file=sys.stderr, flush=True))
+        _write_json(args.json, out)
+        g = out["summary"]["grad_std"]
+        print(f"linear max {g['linear_max']:.4f} < bumper min {g['bumper_min']:.4f}: {g['separates']}; "
+              f"Spearman(gap, grad_std) {g['spearman_gap_vs_score']:.3f}; "
+              f"{out['score_seconds_per_record']:.1f} s per record", file=sys.stderr)
+        return 0
+    if not args.file or not args.signal:
+        raise ConfigError("give FILE --signal COLUMN (or --demo lanl-frame)")
+    import csv
+
+    with open(args.file, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        raise ConfigError(f"{args.file}: no rows")
+    for col in (args.signal, args.input):
+        if col and col not in rows[0]:
+            raise ConfigError(f"{args.file}: no column '{col}' (columns: {', '.join(rows[0])})")
+    import numpy as np
+
+    y = np.array([float(r[args.signal]) for r in rows])
+    u = np.array([float(r[args.input]) for r in rows]) if args.input else None
+    keep = np.isfinite(y) & (np.isfinite(u) if u is not None else True)
+    y, u = y[keep], (u[keep] if u is not None else None)
+    from .analysis import baselines
+
+    sc = score(y, u, Settings(lags=args.lags, stride=args.stride, seeds=seeds))
+    out = {"file": args.file, "signal": args.signal, "input": args.input, "samples": int(len(y)), **sc.as_dict()}
+    if args.reference:
+        with open(args.reference, newline="") as fh:
+            ref = np.array([float(r[args.signal]) for r in csv.DictReader(fh)])
+        out["ar5_residual_ratio"] = baselines.ar_residual_ratio(y, ref[np.isfinite(ref)])
+    if u is not None:
+        out["coherence_deficit"] = baselines.coherence_deficit(u, y, 1.0, (0.0, 0.5))
+    if args.plots:
+        Path(args.plots).mkdir(parents=True, exist_ok=True)
+        histograms(sc, Path(args.plots) / f"gradients_{Path(args.file).stem}.png", Path(args.file).name)
+    _write_json(args.json, out)
+    print(f"{args.file}: grad_std {sc.grad_std:.4f}, pooled over seeds {sc.grad_std_pooled:.4f} ({len(y)} samples)",
+          file=sys.stderr)
     return 0
 
 
@@ -466,7 +534,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="result file ('-' for stdout)")
     p.add_argument("--plots", help="folder for the PNG figures (needs rthshil[plot])")
     p.add_argument("--quiet", action="store_true", help="no per-trial progress lines")
+    p.add_argument("--record", help="write the last trial per cycle, in the server's record format (CSV)")
     p.set_defaults(func=cmd_virtual)
+
+    p = sub.add_parser("nonlinearity", help="nonlinearity from the gradients of a fitted network")
+    p.add_argument("file", nargs="?", help="a CSV file or a recorded RTHS run")
+    p.add_argument("--demo", choices=("lanl-frame",), help="the simulated Los Alamos frame, every state")
+    p.add_argument("--signal", help="the column to predict one step ahead")
+    p.add_argument("--input", help="an exogenous input column (optional)")
+    p.add_argument("--lags", type=int, default=8)
+    p.add_argument("--stride", type=int, default=1, help="samples between lags (slow, smooth records: 2-5)")
+    p.add_argument("--seeds", type=int, default=3, help="networks trained from this many seeds")
+    p.add_argument("--reference", help="a baseline CSV for the AR(5) residual test")
+    p.add_argument("--json", help="result file (default: stdout)")
+    p.add_argument("--plots", help="folder for gradient histograms (PNG)")
+    p.set_defaults(func=cmd_nonlinearity)
 
     p = sub.add_parser("accuracy", help="integrator and specimen sub-step accuracy study")
     _add_scenario_args(p)

@@ -1,0 +1,215 @@
+"""Nonlinearity detection from the gradients of a black-box model.
+
+After Tsialiamanis and Farrar, *On the Detection and Quantification of Nonlinearity via
+Statistics of the Gradients of a Black-Box Model*. A neural network is fitted to predict a
+signal at time t from its previous ``lags`` samples (and, optionally, those of an exogenous
+input). The training decides how nonlinear the model is, not the user. For a linear system the
+best one-step predictor is linear: its gradient with respect to each input is a constant (an
+ARX coefficient), so the gradient distribution over the data is a sharp peak. For a nonlinear
+system the local linearisation depends on the state and the distribution spreads and can have
+several modes. Its standard deviation quantifies the nonlinearity.
+
+Choices (the paper's abstract leaves them open):
+
+* one hidden layer of 16 ``tanh`` units, a linear output: smooth, so the gradients vary
+  continuously with the state (ReLU would give piecewise-constant gradients);
+* inputs and target standardised on the training part; the last 25 % of the samples is held
+  out, and training (L-BFGS on the mean squared error with a small L2 penalty, SciPy) stops
+  when the held-out error has not improved for 50 iterations;
+* several seeds (3 by default), because training noise alone spreads the gradients somewhat
+  even for linear data. The statistics are computed per network and averaged over the seeds:
+  pooling the gradients of different networks would count their disagreement (training
+  noise) as spread, and lift linear cases towards nonlinear ones;
+* ``grad_std``: the mean over the inputs of the standard deviation of that input's gradient
+  (standardised units, so it does not depend on the signals' scale). Beside it, per input:
+  the excess kurtosis and the number of modes of a Gaussian kernel density estimate.
+* ``grad_std_pooled``: the same over the gradients of all seeds together. It adds the networks'
+  disagreement, which grows where the data hold regimes the networks interpolate differently:
+  on short, smooth records (one RTHS trial) it is the statistic that tells contact from no
+  contact, where the per-network one does not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+
+@dataclass(frozen=True)
+class Settings:
+    lags: int = 8
+    stride: int = 1  # samples between lags: > 1 for slow, smooth records whose neighbours are collinear
+    hidden: int = 16
+    seeds: tuple[int, ...] = (0, 1, 2)
+    holdout: float = 0.25
+    l2: float = 1e-4
+    max_iter: int = 800
+    patience: int = 50
+
+
+@dataclass
+class Score:
+    grad_std: float
+    per_input: list[dict]
+    grad_std_pooled: float
+    validation_nmse: float  # held-out mean squared error / variance of the target
+    inputs: list[str] = field(default_factory=list)
+    gradients: np.ndarray | None = None
+
+    def as_dict(self) -> dict:
+        return {"grad_std": self.grad_std, "grad_std_pooled": self.grad_std_pooled,
+                "validation_nmse": self.validation_nmse, "per_input": self.per_input}
+
+
+def lagged(signal: np.ndarray, lags: int, exogenous: np.ndarray | None = None,
+           stride: int = 1) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Design matrix of the previous ``lags`` samples, ``stride`` apart (and of the input), target at t."""
+    s = np.asarray(signal, dtype=float)
+    n = len(s)
+    span = lags * stride
+    cols = [s[span - k * stride: n - k * stride] for k in range(1, lags + 1)]
+    names = [f"y[t-{k * stride}]" for k in range(1, lags + 1)]
+    if exogenous is not None:
+        u = np.asarray(exogenous, dtype=float)
+        cols += [u[span - k * stride: n - k * stride] for k in range(0, lags + 1)]
+        names += [f"u[t-{k * stride}]" for k in range(0, lags + 1)]
+    return np.column_stack(cols), s[span:], names
+
+
+class MLP:
+    """One tanh hidden layer, linear output; weights packed in one vector for SciPy."""
+
+    def __init__(self, n_in: int, hidden: int):
+        self.n_in, self.h = n_in, hidden
+        self.sizes = (n_in * hidden, hidden, hidden, 1)
+
+    def unpack(self, w: np.ndarray):
+        a, b, c, _ = self.sizes
+        w1 = w[:a].reshape(self.n_in, self.h)
+        b1 = w[a: a + b]
+        w2 = w[a + b: a + b + c]
+        b2 = w[a + b + c]
+        return w1, b1, w2, b2
+
+    def init(self, rng: np.random.Generator) -> np.ndarray:
+        w1 = rng.normal(0.0, 1.0 / math.sqrt(self.n_in), (self.n_in, self.h))
+        w2 = rng.normal(0.0, 1.0 / math.sqrt(self.h), self.h)
+        return np.concatenate([w1.ravel(), np.zeros(self.h), w2, [0.0]])
+
+    def predict(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
+        w1, b1, w2, b2 = self.unpack(w)
+        return np.tanh(x @ w1 + b1) @ w2 + b2
+
+    def loss_and_grad(self, w: np.ndarray, x: np.ndarray, y: np.ndarray, l2: float):
+        w1, b1, w2, b2 = self.unpack(w)
+        hid = np.tanh(x @ w1 + b1)
+        err = hid @ w2 + b2 - y
+        n = len(y)
+        loss = float(err @ err) / n + l2 * (float(np.sum(w1 * w1)) + float(w2 @ w2))
+        g_out = 2.0 * err / n
+        g_w2 = hid.T @ g_out + 2.0 * l2 * w2
+        g_b2 = g_out.sum()
+        g_hid = np.outer(g_out, w2) * (1.0 - hid * hid)
+        g_w1 = x.T @ g_hid + 2.0 * l2 * w1
+        g_b1 = g_hid.sum(axis=0)
+        return loss, np.concatenate([g_w1.ravel(), g_b1, g_w2, [g_b2]])
+
+    def input_gradients(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """d output / d input for every sample: (n, n_in)."""
+        w1, b1, w2, _ = self.unpack(w)
+        hid = np.tanh(x @ w1 + b1)
+        return ((1.0 - hid * hid) * w2) @ w1.T
+
+
+def train(x: np.ndarray, y: np.ndarray, settings: Settings, seed: int) -> tuple[MLP, np.ndarray, float]:
+    """Fit on the first part, early-stop on the held-out last part; returns (net, weights, val NMSE)."""
+    n_train = int(len(y) * (1.0 - settings.holdout))
+    xt, yt, xv, yv = x[:n_train], y[:n_train], x[n_train:], y[n_train:]
+    net = MLP(x.shape[1], settings.hidden)
+    best = {"val": math.inf, "w": None, "since": 0}
+
+    def callback(wk: np.ndarray) -> None:
+        pv = net.predict(wk, xv)
+        val = float(np.mean((pv - yv) ** 2))
+        if val < best["val"] - 1e-12:
+            best.update(val=val, w=wk.copy(), since=0)
+        else:
+            best["since"] += 1
+            if best["since"] >= settings.patience:
+                raise StopIteration
+
+    w0 = net.init(np.random.default_rng(seed))
+    optimize.minimize(net.loss_and_grad, w0, args=(xt, yt, settings.l2), jac=True, method="L-BFGS-B",
+                      callback=callback, options={"maxiter": settings.max_iter})
+    w = best["w"] if best["w"] is not None else w0
+    return net, w, best["val"] / max(float(np.var(yv)), 1e-300)
+
+
+def modes(values: np.ndarray, grid: int = 256) -> int:
+    """Local maxima of a Gaussian KDE above 5 % of its peak."""
+    v = values[np.isfinite(values)]
+    if v.size < 10 or np.std(v) == 0:
+        return 1
+    kde = stats.gaussian_kde(v)
+    xs = np.linspace(v.min(), v.max(), grid)
+    d = kde(xs)
+    peak = d.max()
+    inner = (d[1:-1] > d[:-2]) & (d[1:-1] >= d[2:]) & (d[1:-1] > 0.05 * peak)
+    return int(inner.sum() + (d[0] > d[1] and d[0] > 0.05 * peak) + (d[-1] > d[-2] and d[-1] > 0.05 * peak))
+
+
+def score(signal: np.ndarray, exogenous: np.ndarray | None = None, settings: Settings = Settings()) -> Score:
+    """Fit the networks and return the gradient statistics of ``signal``'s one-step predictor."""
+    x, y, names = lagged(signal, settings.lags, exogenous, settings.stride)
+    if len(y) < 50:
+        raise ValueError(f"{len(y)} samples after lagging: too few to fit a model")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("the signal holds non-finite values")
+    n_train = int(len(y) * (1.0 - settings.holdout))
+    mx, sx = x[:n_train].mean(axis=0), x[:n_train].std(axis=0)
+    my, sy = y[:n_train].mean(), y[:n_train].std()
+    sx[sx == 0] = 1.0
+    xs, ys = (x - mx) / sx, (y - my) / (sy if sy > 0 else 1.0)
+    grads, nmse = [], []
+    for seed in settings.seeds:
+        net, w, val = train(xs, ys, settings, seed)
+        grads.append(net.input_gradients(w, xs))
+        nmse.append(val)
+    per = []
+    for i, name in enumerate(names):
+        cols = [gs[:, i] for gs in grads]
+        per.append({"input": name,
+                    "mean": float(np.mean([c.mean() for c in cols])),
+                    "std": float(np.mean([c.std() for c in cols])),
+                    "excess_kurtosis": float(np.mean([stats.kurtosis(c) for c in cols])),
+                    "modes": int(np.median([modes(c) for c in cols]))})
+    pooled = np.vstack(grads)
+    return Score(float(np.mean([p["std"] for p in per])), per, float(pooled.std(axis=0).mean()),
+                 float(np.mean(nmse)), names, pooled)
+
+
+def histograms(result: Score, path, title: str = "") -> None:
+    """Histograms of the gradients per input as one PNG."""
+    from ..plots import _pyplot
+
+    plt = _pyplot()
+    g = result.gradients
+    n = g.shape[1]
+    cols = min(n, 4)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3 * cols, 2.2 * rows), squeeze=False)
+    for i in range(rows * cols):
+        ax = axes[i // cols][i % cols]
+        if i >= n:
+            ax.axis("off")
+            continue
+        ax.hist(g[:, i], bins=60, color="tab:blue", alpha=0.8)
+        ax.set_title(f"{result.inputs[i]}: std {result.per_input[i]['std']:.3f}", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.suptitle(f"{title}  grad_std {result.grad_std:.4f}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,88 @@
+"""Nonlinearity from the gradients of a black-box model: the method, the frame, RTHS records."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from rthshil.analysis import baselines, frame
+from rthshil.analysis.nonlinearity import MLP, Settings, lagged, score
+from rthshil.cli import apply_overrides, main
+
+
+def test_input_gradients_match_finite_differences():
+    rng = np.random.default_rng(0)
+    net = MLP(5, 7)
+    w = net.init(rng) + 0.1 * rng.normal(size=sum(net.sizes))
+    x = rng.normal(size=(3, 5))
+    g = net.input_gradients(w, x)
+    eps = 1e-6
+    for j in range(5):
+        dx = np.zeros(5)
+        dx[j] = eps
+        fd = (net.predict(w, x + dx) - net.predict(w, x - dx)) / (2 * eps)
+        assert g[:, j] == pytest.approx(fd, rel=1e-6, abs=1e-9)
+
+
+def test_lagged_design_and_stride():
+    y = np.arange(10.0)
+    x, t, names = lagged(y, 2, np.arange(10.0) * 10, stride=2)
+    assert names == ["y[t-2]", "y[t-4]", "u[t-0]", "u[t-2]", "u[t-4]"]
+    assert t[0] == 4.0 and list(x[0]) == [2.0, 0.0, 40.0, 20.0, 0.0]
+
+
+def test_a_linear_ar_process_scores_low_and_a_nonlinear_one_high_reproducibly():
+    rng = np.random.default_rng(1)
+    e = rng.normal(size=3000)
+    lin = np.zeros(3000)
+    non = np.zeros(3000)
+    for t in range(2, 3000):
+        lin[t] = 1.2 * lin[t - 1] - 0.5 * lin[t - 2] + e[t]
+        non[t] = 1.2 * non[t - 1] - 0.5 * non[t - 2] - 0.6 * np.tanh(3 * non[t - 1]) + e[t]
+    s = Settings(lags=4, seeds=(0,))
+    a, b = score(lin, settings=s), score(non, settings=s)
+    assert a.grad_std < 0.5 * b.grad_std
+    assert score(lin, settings=s).grad_std == a.grad_std  # reproducible for a given seed
+    first = a.per_input[0]
+    assert first["mean"] == pytest.approx(1.2 * lin.std() / lin.std(), abs=0.1)  # the AR coefficient
+
+
+def test_bad_input_is_a_clear_error():
+    with pytest.raises(ValueError, match="too few"):
+        score(np.zeros(30))
+    with pytest.raises(ValueError, match="non-finite"):
+        score(np.r_[np.zeros(200), np.nan])
+
+
+def test_simulated_frame_linear_states_score_below_bumper_states_and_rise_as_the_gap_closes():
+    states = [frame.STATES[0], frame.STATES[4], frame.STATES[6], frame.STATES[8], frame.STATES[10]]
+    s = Settings(seeds=(0,))
+    rows = []
+    for st in states:
+        d = frame.simulate(st)
+        rows.append((st.gap_mm, score(d["acc_3"], d["force"], s).grad_std))
+    linear = [g for gap, g in rows if gap is None]
+    bumper = [(gap, g) for gap, g in rows if gap is not None]
+    assert max(linear) < min(g for _, g in bumper)
+    rho = stats.spearmanr([gap for gap, _ in bumper], [g for _, g in bumper])[0]
+    assert rho <= -0.9
+
+
+def test_baselines_agree_with_the_gradient_method_on_the_frame():
+    base = frame.simulate(frame.STATES[0])
+    mass = frame.simulate(frame.STATES[2])
+    bump = frame.simulate(frame.STATES[10])
+    assert baselines.ar_residual_ratio(base["acc_3"], base["acc_3"]) == pytest.approx(1.0)
+    assert 0.8 < baselines.ar_residual_ratio(mass["acc_3"], base["acc_3"]) < 1.2
+    assert baselines.ar_residual_ratio(bump["acc_3"], base["acc_3"]) > 5.0
+    lin = baselines.coherence_deficit(base["force"], base["acc_3"], frame.FS, (20, 150))
+    non = baselines.coherence_deficit(bump["force"], bump["acc_3"], frame.FS, (20, 150))
+    assert lin < 0.2 < 0.5 < non
+
+
+def test_cli_names_a_missing_column(tmp_path, capsys):
+    p = tmp_path / "x.csv"
+    p.write_text("a,b\n" + "\n".join(f"{i},{i * 2}" for i in range(100)))
+    assert main(["nonlinearity", str(p), "--signal", "c", "--json", str(tmp_path / "o.json")]) == 2
+    assert "no column 'c'" in capsys.readouterr().err
