@@ -2,7 +2,6 @@
 
 import asyncio
 import json
-import math
 
 import numpy as np
 import pytest

@@ -1,6 +1,5 @@
 """Nonlinearity from the gradients of a black-box model: the method, the frame, RTHS records."""
 
-import json
 
 import numpy as np
 import pytest
@@ -8,7 +7,7 @@ from scipy import stats
 
 from rthshil.analysis import baselines, frame
 from rthshil.analysis.nonlinearity import MLP, Settings, lagged, score
-from rthshil.cli import apply_overrides, main
+from rthshil.cli import main
 
 
 def test_input_gradients_match_finite_differences():

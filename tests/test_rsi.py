@@ -14,8 +14,7 @@ import pytest
 from rthshil.config import ConfigError
 from rthshil.rsi.codec import RobDecoder, Rejected, SenEncoder
 from rthshil.rsi.ethernet import default_config_path, load_ethernet_config
-from rthshil.rsi.recorder import Recorder
-from rthshil.rsi.server import Limits, RsiServer, serve
+from rthshil.rsi.server import Limits, RsiServer
 from rthshil.rsi.tasks import HoldTask, SineSettings, SineTask
 
 from .conftest import DATA  # noqa: F401
