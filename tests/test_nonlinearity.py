@@ -1,13 +1,17 @@
 """Nonlinearity from the gradients of a black-box model: the method, the frame, RTHS records."""
 
 
+import asyncio
+import json
+
 import numpy as np
 import pytest
 from scipy import stats
 
 from rthshil.analysis import baselines, frame
-from rthshil.analysis.nonlinearity import MLP, Settings, lagged, score
-from rthshil.cli import main
+from rthshil.analysis.nonlinearity import MLP, Settings, holdout_mask, lagged, score
+from rthshil.cli import apply_overrides, main
+from rthshil.loopback import run_loopback
 
 
 def test_input_gradients_match_finite_differences():
@@ -31,6 +35,22 @@ def test_lagged_design_and_stride():
     assert t[0] == 4.0 and list(x[0]) == [2.0, 0.0, 40.0, 20.0, 0.0]
 
 
+def test_restoring_force_form_uses_the_input_alone():
+    y = np.arange(10.0)
+    x, t, names = lagged(y, 2, np.arange(10.0) * 10, stride=1, signal_lags=0)
+    assert names == ["u[t-0]", "u[t-1]", "u[t-2]"]
+    assert t[0] == 2.0 and list(x[0]) == [20.0, 10.0, 0.0]
+    with pytest.raises(ValueError, match="input"):
+        lagged(y, 2, None, signal_lags=0)
+
+
+def test_held_out_blocks_spread_over_the_whole_record():
+    m = holdout_mask(1000, Settings())
+    assert m.mean() == pytest.approx(0.25, abs=0.01)
+    thirds = np.array_split(m, 3)
+    assert all(0.1 < part.mean() < 0.4 for part in thirds)  # every part of the record is validated
+
+
 def test_a_linear_ar_process_scores_low_and_a_nonlinear_one_high_reproducibly():
     rng = np.random.default_rng(1)
     e = rng.normal(size=3000)
@@ -39,12 +59,24 @@ def test_a_linear_ar_process_scores_low_and_a_nonlinear_one_high_reproducibly():
     for t in range(2, 3000):
         lin[t] = 1.2 * lin[t - 1] - 0.5 * lin[t - 2] + e[t]
         non[t] = 1.2 * non[t - 1] - 0.5 * non[t - 2] - 0.6 * np.tanh(3 * non[t - 1]) + e[t]
-    s = Settings(lags=4, seeds=(0,))
+    s = Settings(lags=4)
     a, b = score(lin, settings=s), score(non, settings=s)
     assert a.grad_std < 0.5 * b.grad_std
     assert score(lin, settings=s).grad_std == a.grad_std  # reproducible for a given seed
     first = a.per_input[0]
     assert first["mean"] == pytest.approx(1.2 * lin.std() / lin.std(), abs=0.1)  # the AR coefficient
+
+
+def test_a_target_the_model_cannot_explain_is_flagged(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    p = tmp_path / "noise.csv"
+    p.write_text("u,y\n" + "\n".join(f"{a},{b}" for a, b in rng.normal(size=(1500, 2))))
+    out = tmp_path / "o.json"
+    assert main(["nonlinearity", str(p), "--signal", "y", "--input", "u", "--signal-lags", "0", "--lags", "3",
+                 "--seeds", "1", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["validation_nmse"] > 0.9 and d["linear_nmse"] > 0.9 and "noise" in d["warning"]
+    assert "warning" in capsys.readouterr().err
 
 
 def test_bad_input_is_a_clear_error():
@@ -80,8 +112,46 @@ def test_baselines_agree_with_the_gradient_method_on_the_frame():
     assert lin < 0.2 < 0.5 < non
 
 
-def test_cli_names_a_missing_column(tmp_path, capsys):
+def test_cli_names_a_missing_column_a_bad_value_and_a_missing_input(tmp_path, capsys):
     p = tmp_path / "x.csv"
-    p.write_text("a,b\n" + "\n".join(f"{i},{i * 2}" for i in range(100)))
-    assert main(["nonlinearity", str(p), "--signal", "c", "--json", str(tmp_path / "o.json")]) == 2
+    p.write_text("a,b\n" + "\n".join(f"{i},{i * 2}" for i in range(100)) + "\n3,oops\n")
+    o = str(tmp_path / "o.json")
+    assert main(["nonlinearity", str(p), "--signal", "c", "--json", o]) == 2
     assert "no column 'c'" in capsys.readouterr().err
+    assert main(["nonlinearity", str(p), "--signal", "b", "--json", o]) == 2
+    assert "column 'b' holds a value that is not a number" in capsys.readouterr().err
+    assert main(["nonlinearity", str(p), "--signal", "a", "--signal-lags", "0", "--json", o]) == 2
+    assert "input" in capsys.readouterr().err
+
+
+def _specimen_score(path, tmp_path, name) -> dict:
+    out = tmp_path / f"{name}.json"
+    assert main(["nonlinearity", str(path), "--specimen", "--seeds", "2", "--json", str(out)]) == 0
+    return json.loads(out.read_text())
+
+
+def test_virtual_records_contact_scores_far_above_free_flight(tmp_path):
+    """The deterministic harness: one trial each, the ground at 13 mm and out of reach (50 mm)."""
+    scores = {}
+    for name, gap in (("contact", 0.013), ("free", 0.05)):
+        rec = tmp_path / f"{name}.csv"
+        assert main(["virtual", "--actuator", "kr16", "--trials", "1", "--record", str(rec),
+                     "--set", f"specimen.gap_m={gap}", "--json", str(tmp_path / f"{name}_v.json")]) == 0
+        scores[name] = _specimen_score(rec, tmp_path, name)
+    c, f = scores["contact"], scores["free"]
+    assert c["grad_std"] > 5 * f["grad_std"]
+    # the network explains the contact run where no linear model can; free flight is linear
+    assert c["validation_nmse"] < 0.1 * c["linear_nmse"]
+    assert f["linear_nmse"] < 0.01
+
+
+def test_loopback_records_contact_scores_far_above_free_flight(table1, tmp_path):
+    """Records written by the real server over UDP and virtual CAN, as a lab would record them."""
+    scores = {}
+    for name, gap in (("contact", 0.013), ("free", 0.05)):
+        rec = tmp_path / f"{name}.csv"
+        scenario = apply_overrides(table1, {"specimen.gap_m": gap})
+        res = asyncio.run(run_loopback(scenario, "kr16", 10.0, 1, record=str(rec), settle_s=0.3, return_s=0.3))
+        assert res.as_dict()["fault"] is None
+        scores[name] = _specimen_score(rec, tmp_path, name)
+    assert scores["contact"]["grad_std"] > 4 * scores["free"]["grad_std"]

@@ -13,9 +13,13 @@ Choices (the paper's abstract leaves them open):
 
 * one hidden layer of 16 ``tanh`` units, a linear output: smooth, so the gradients vary
   continuously with the state (ReLU would give piecewise-constant gradients);
-* inputs and target standardised on the training part; the last 25 % of the samples is held
-  out, and training (L-BFGS on the mean squared error with a small L2 penalty, SciPy) stops
-  when the held-out error has not improved for 50 iterations;
+* inputs and target standardised on the training part; 25 % of the samples is held out as
+  4 of 16 contiguous blocks spread over the record (not its tail: an RTHS trial is in ground
+  contact only in its middle, and a tail split would validate on free flight alone). Training
+  (L-BFGS on the mean squared error with an L2 penalty of 1e-3, SciPy) stops when the held-out
+  error has not improved for 50 iterations. The output weights start small (a nearly constant
+  function), so early stopping leaves only the curvature the data ask for: on the smooth free-
+  flight RTHS records this halves the spurious spread of the standard initialisation;
 * several seeds (3 by default), because training noise alone spreads the gradients somewhat
   even for linear data. The statistics are computed per network and averaged over the seeds:
   pooling the gradients of different networks would count their disagreement (training
@@ -23,10 +27,18 @@ Choices (the paper's abstract leaves them open):
 * ``grad_std``: the mean over the inputs of the standard deviation of that input's gradient
   (standardised units, so it does not depend on the signals' scale). Beside it, per input:
   the excess kurtosis and the number of modes of a Gaussian kernel density estimate.
-* ``grad_std_pooled``: the same over the gradients of all seeds together. It adds the networks'
-  disagreement, which grows where the data hold regimes the networks interpolate differently:
-  on short, smooth records (one RTHS trial) it is the statistic that tells contact from no
-  contact, where the per-network one does not.
+* ``grad_std_pooled``: the same over the gradients of all seeds together; it adds the
+  networks' disagreement (training noise and what the data leave unidentified).
+* ``linear_nmse`` beside ``validation_nmse``: the held-out error of the best linear predictor
+  on the same inputs. A network far better than it has found structure no linear model holds.
+* the restoring-force form (``signal_lags=0``): the signal from the input's present and past
+  samples alone, e.g. a specimen's force from its motion. On a slow, smooth record sampled
+  far above its dynamics (an RTHS trial: 4 ms samples, one 4 s descent and return) the
+  one-step predictor with the signal's own lags is mostly extrapolation, f[t] ~ 2 f[t-1] -
+  f[t-2], and a *linear* one already predicts a contact run to NMSE 1e-5: the nonlinearity
+  hides in a residual below the networks' fitting error. Without its own lags the model must
+  learn the specimen's force-motion relation, whose local slope (the gradient with respect to
+  u[t]) is a dynamic stiffness: about zero in free flight, the spring's 8650 N/m on the ground.
 """
 
 from __future__ import annotations
@@ -41,11 +53,13 @@ from scipy import optimize, stats
 @dataclass(frozen=True)
 class Settings:
     lags: int = 8
+    signal_lags: int | None = None  # lags of the signal itself: None = ``lags``; 0 = from the input alone
     stride: int = 1  # samples between lags: > 1 for slow, smooth records whose neighbours are collinear
     hidden: int = 16
     seeds: tuple[int, ...] = (0, 1, 2)
-    holdout: float = 0.25
-    l2: float = 1e-4
+    holdout: float = 0.25  # fraction of the samples held out, in contiguous blocks spread over the record
+    blocks: int = 16  # the record is cut into this many blocks; every k-th one is held out
+    l2: float = 1e-3  # weight decay; 1e-4 lets networks fit noise with curvature on smooth records
     max_iter: int = 800
     patience: int = 50
 
@@ -56,24 +70,34 @@ class Score:
     per_input: list[dict]
     grad_std_pooled: float
     validation_nmse: float  # held-out mean squared error / variance of the target
+    linear_nmse: float  # the same for the least-squares linear predictor on the same inputs
     inputs: list[str] = field(default_factory=list)
     gradients: np.ndarray | None = None
 
     def as_dict(self) -> dict:
         return {"grad_std": self.grad_std, "grad_std_pooled": self.grad_std_pooled,
-                "validation_nmse": self.validation_nmse, "per_input": self.per_input}
+                "validation_nmse": self.validation_nmse, "linear_nmse": self.linear_nmse,
+                "per_input": self.per_input}
 
 
 def lagged(signal: np.ndarray, lags: int, exogenous: np.ndarray | None = None,
-           stride: int = 1) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Design matrix of the previous ``lags`` samples, ``stride`` apart (and of the input), target at t."""
+           stride: int = 1, signal_lags: int | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Design matrix and target at t: the signal's previous ``signal_lags`` samples (default
+    ``lags``) and the input's samples at t and its previous ``lags``, all ``stride`` apart."""
     s = np.asarray(signal, dtype=float)
     n = len(s)
-    span = lags * stride
-    cols = [s[span - k * stride: n - k * stride] for k in range(1, lags + 1)]
-    names = [f"y[t-{k * stride}]" for k in range(1, lags + 1)]
+    own = lags if signal_lags is None else signal_lags
+    if own < 0 or lags < 0 or stride < 1:
+        raise ValueError("lags must be >= 0 and stride >= 1")
+    if own == 0 and exogenous is None:
+        raise ValueError("with no lags of the signal itself an input (--input) is needed")
+    span = max(own, lags if exogenous is not None else 0) * stride
+    cols = [s[span - k * stride: n - k * stride] for k in range(1, own + 1)]
+    names = [f"y[t-{k * stride}]" for k in range(1, own + 1)]
     if exogenous is not None:
         u = np.asarray(exogenous, dtype=float)
+        if len(u) != n:
+            raise ValueError(f"the input has {len(u)} samples, the signal {n}")
         cols += [u[span - k * stride: n - k * stride] for k in range(0, lags + 1)]
         names += [f"u[t-{k * stride}]" for k in range(0, lags + 1)]
     return np.column_stack(cols), s[span:], names
@@ -95,8 +119,10 @@ class MLP:
         return w1, b1, w2, b2
 
     def init(self, rng: np.random.Generator) -> np.ndarray:
+        """Hidden weights ~ 1/sqrt(n_in); output weights 100 times smaller, so training starts
+        from a nearly constant function and early stopping leaves only the curvature the data ask for."""
         w1 = rng.normal(0.0, 1.0 / math.sqrt(self.n_in), (self.n_in, self.h))
-        w2 = rng.normal(0.0, 1.0 / math.sqrt(self.h), self.h)
+        w2 = rng.normal(0.0, 0.01 / math.sqrt(self.h), self.h)
         return np.concatenate([w1.ravel(), np.zeros(self.h), w2, [0.0]])
 
     def predict(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -124,10 +150,28 @@ class MLP:
         return ((1.0 - hid * hid) * w2) @ w1.T
 
 
-def train(x: np.ndarray, y: np.ndarray, settings: Settings, seed: int) -> tuple[MLP, np.ndarray, float]:
-    """Fit on the first part, early-stop on the held-out last part; returns (net, weights, val NMSE)."""
-    n_train = int(len(y) * (1.0 - settings.holdout))
-    xt, yt, xv, yv = x[:n_train], y[:n_train], x[n_train:], y[n_train:]
+def holdout_mask(n: int, settings: Settings) -> np.ndarray:
+    """True for held-out rows: ``round(blocks * holdout)`` contiguous blocks, evenly spread.
+
+    Held-out blocks across the whole record, not its tail: a short record with regimes (an RTHS
+    trial is in ground contact only in its middle) must be validated on every regime, or early
+    stopping judges the fit on one regime alone.
+    """
+    blocks = max(2, min(settings.blocks, n // 10))
+    n_val = min(blocks - 1, max(1, round(blocks * settings.holdout)))
+    held = np.round(np.linspace(0, blocks - 1, n_val + 2)[1:-1]).astype(int) if n_val < blocks - 1 else np.arange(1, blocks)
+    edges = np.linspace(0, n, blocks + 1).astype(int)
+    mask = np.zeros(n, dtype=bool)
+    for b in held:
+        mask[edges[b]:edges[b + 1]] = True
+    return mask
+
+
+def train(x: np.ndarray, y: np.ndarray, settings: Settings, seed: int,
+          held: np.ndarray | None = None) -> tuple[MLP, np.ndarray, float]:
+    """Fit on the training rows, early-stop on the held-out ones; returns (net, weights, val NMSE)."""
+    held = holdout_mask(len(y), settings) if held is None else held
+    xt, yt, xv, yv = x[~held], y[~held], x[held], y[held]
     net = MLP(x.shape[1], settings.hidden)
     best = {"val": math.inf, "w": None, "since": 0}
 
@@ -163,19 +207,19 @@ def modes(values: np.ndarray, grid: int = 256) -> int:
 
 def score(signal: np.ndarray, exogenous: np.ndarray | None = None, settings: Settings = Settings()) -> Score:
     """Fit the networks and return the gradient statistics of ``signal``'s one-step predictor."""
-    x, y, names = lagged(signal, settings.lags, exogenous, settings.stride)
+    x, y, names = lagged(signal, settings.lags, exogenous, settings.stride, settings.signal_lags)
     if len(y) < 50:
         raise ValueError(f"{len(y)} samples after lagging: too few to fit a model")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise ValueError("the signal holds non-finite values")
-    n_train = int(len(y) * (1.0 - settings.holdout))
-    mx, sx = x[:n_train].mean(axis=0), x[:n_train].std(axis=0)
-    my, sy = y[:n_train].mean(), y[:n_train].std()
+    held = holdout_mask(len(y), settings)
+    mx, sx = x[~held].mean(axis=0), x[~held].std(axis=0)
+    my, sy = y[~held].mean(), y[~held].std()
     sx[sx == 0] = 1.0
     xs, ys = (x - mx) / sx, (y - my) / (sy if sy > 0 else 1.0)
     grads, nmse = [], []
     for seed in settings.seeds:
-        net, w, val = train(xs, ys, settings, seed)
+        net, w, val = train(xs, ys, settings, seed, held)
         grads.append(net.input_gradients(w, xs))
         nmse.append(val)
     per = []
@@ -188,7 +232,19 @@ def score(signal: np.ndarray, exogenous: np.ndarray | None = None, settings: Set
                     "modes": int(np.median([modes(c) for c in cols]))})
     pooled = np.vstack(grads)
     return Score(float(np.mean([p["std"] for p in per])), per, float(pooled.std(axis=0).mean()),
-                 float(np.mean(nmse)), names, pooled)
+                 float(np.mean(nmse)), linear_nmse(xs, ys, held), names, pooled)
+
+
+def linear_nmse(x: np.ndarray, y: np.ndarray, held: np.ndarray) -> float:
+    """Held-out NMSE of the least-squares linear (ARX) predictor on the same inputs.
+
+    The classic companion of the gradient statistic: a network that predicts far better than
+    the best linear predictor has found structure no linear model holds.
+    """
+    a = np.column_stack([x, np.ones(len(y))])
+    coef, *_ = np.linalg.lstsq(a[~held], y[~held], rcond=None)
+    err = a[held] @ coef - y[held]
+    return float(np.mean(err * err) / max(float(np.var(y[held])), 1e-300))
 
 
 def histograms(result: Score, path, title: str = "") -> None:
