@@ -342,6 +342,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         _write_json(args.json, bench_rsi(args.datagrams))
         return 0
+    if args.what == "nonlinearity":
+        from .analysis.bench import run as bench_nonlinearity
+
+        out = bench_nonlinearity(args.repeat)
+        _write_json(args.json, out)
+        print(f"{out['score_s_per_record']:.1f} s to score one 8192-sample record "
+              f"({out['seeds']} networks)", file=sys.stderr)
+        return 0
     if args.what == "actuators":
         _write_json(args.json, {"benchmark": "one 1 kHz actuator step (us), 4000 steps of a 0.25 Hz heave",
                                 "results": bench_actuators()})
@@ -619,7 +627,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("bench", help="benchmarks that print JSON")
-    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency"))
+    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity"))
     p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
     p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
     p.add_argument("--emulate", action="store_true", help="latency: run against the emulator")
@@ -634,7 +642,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--actuator", help="virtual: default second-order; latency: default ideal")
     p.add_argument("--delay-ms", type=float, default=10.0)
     p.add_argument("--trials", type=int, default=20)
-    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--repeat", type=int, default=3, help="virtual, nonlinearity: runs; the best (and median) is reported")
     p.add_argument("--json", help="result file (default: stdout)")
     p.set_defaults(func=cmd_bench)
     return parser

@@ -155,3 +155,12 @@ def test_loopback_records_contact_scores_far_above_free_flight(table1, tmp_path)
         assert res.as_dict()["fault"] is None
         scores[name] = _specimen_score(rec, tmp_path, name)
     assert scores["contact"]["grad_std"] > 4 * scores["free"]["grad_std"]
+
+
+def test_bench_nonlinearity_reports_the_time_per_record():
+    from rthshil.analysis.bench import run
+
+    out = run(repeat=1, settings=Settings(seeds=(0,), max_iter=30), states=("baseline",))
+    row = out["records"][0]
+    assert row["samples"] == 8192 and row["state"] == "baseline"
+    assert 0 < row["score_s_min"] <= row["score_s_median"] and out["score_s_per_record"] == row["score_s_min"]
