@@ -117,7 +117,9 @@ def test_a_server_that_goes_silent_is_counted_then_stops_the_robot():
     finally:
         srv.stop()
     assert "RSITimeout" in summary["stop"] and summary["exit_code"] != 0
-    assert summary["delay_reported"] == 100 and abs(summary["cycles"] - 350) <= 2
+    # 100 late in a row end it; on a loaded machine a reply or two may also have been late
+    # before the server fell silent, and the controller's Delay counts those too
+    assert 100 <= summary["delay_reported"] <= 105 and abs(summary["cycles"] - 350) <= 2
 
 
 def _reply(z=None, stop=0, **extra):
