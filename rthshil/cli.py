@@ -575,7 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a server record: the specimen's force from its motion (f_meas_n from z_meas_m, --signal-lags 0)")
     p.add_argument("--lags", type=int, default=8)
     p.add_argument("--signal-lags", type=int, help="lags of the signal itself (default: --lags; 0: from the input alone)")
-    p.add_argument("--stride", type=int, default=1, help="samples between lags (slow, smooth records: 2-5)")
+    p.add_argument("--stride", type=int, default=1, help="samples between lags (default 1)")
     p.add_argument("--seeds", type=int, default=3, help="networks trained from this many seeds")
     p.add_argument("--l2", type=float, default=1e-3, help="weight decay of the networks")
     p.add_argument("--reference", help="a baseline CSV for the AR(5) residual test")

@@ -54,7 +54,7 @@ from scipy import optimize, stats
 class Settings:
     lags: int = 8
     signal_lags: int | None = None  # lags of the signal itself: None = ``lags``; 0 = from the input alone
-    stride: int = 1  # samples between lags: > 1 for slow, smooth records whose neighbours are collinear
+    stride: int = 1  # samples between lags
     hidden: int = 16
     seeds: tuple[int, ...] = (0, 1, 2)
     holdout: float = 0.25  # fraction of the samples held out, in contiguous blocks spread over the record
