@@ -243,7 +243,7 @@ def cmd_nonlinearity(args: argparse.Namespace) -> int:
         out["ar5_residual_ratio"] = baselines.ar_residual_ratio(y, ref[np.isfinite(ref)])
     if u is not None:
         out["coherence_deficit"] = baselines.coherence_deficit(u, y, 1.0, (0.0, 0.5))
-    out["signal_lags"] = settings.lags if settings.signal_lags is None else settings.signal_lags
+    out["signal_lags"] = settings.own_lags
     out["lags"], out["stride"] = settings.lags, settings.stride
     if sc.validation_nmse > 0.5:
         out["warning"] = (f"the network explains only {max(0.0, 1 - sc.validation_nmse):.0%} of the signal's held-out "
@@ -335,6 +335,8 @@ def cmd_bench_latency(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.repeat < 1:
+        raise ConfigError(f"--repeat must be at least 1, got {args.repeat}")
     if args.what == "latency":
         return cmd_bench_latency(args)
     if args.what == "rsi":

@@ -63,6 +63,11 @@ class Settings:
     max_iter: int = 800
     patience: int = 50
 
+    @property
+    def own_lags(self) -> int:
+        """Lags of the signal itself, ``signal_lags`` resolved."""
+        return self.lags if self.signal_lags is None else self.signal_lags
+
 
 @dataclass
 class Score:
@@ -207,7 +212,7 @@ def modes(values: np.ndarray, grid: int = 256) -> int:
 
 def score(signal: np.ndarray, exogenous: np.ndarray | None = None, settings: Settings = Settings()) -> Score:
     """Fit the networks and return the gradient statistics of ``signal``'s one-step predictor."""
-    x, y, names = lagged(signal, settings.lags, exogenous, settings.stride, settings.signal_lags)
+    x, y, names = lagged(signal, settings.lags, exogenous, settings.stride, settings.own_lags)
     if len(y) < 50:
         raise ValueError(f"{len(y)} samples after lagging: too few to fit a model")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
