@@ -31,6 +31,8 @@ from typing import Callable
 import can
 import numpy as np
 
+from rthshil.stats import percentiles
+
 from . import protocol as p
 from .protocol import Identity, Op
 
@@ -351,7 +353,8 @@ class FTSensor:
 
     def latency_percentiles(self, qs: tuple[float, ...] = (50, 90, 99, 99.9)) -> dict[str, float]:
         n = min(self._lat_n, len(self._latency))
-        if n == 0:
-            return {}
-        vals = np.percentile(self._latency[:n], qs) * 1e6
-        return {f"p{q:g}_us": float(v) for q, v in zip(qs, vals)} | {"max_us": float(np.max(self._latency[:n]) * 1e6)}
+        return percentiles(self._latency[:n], qs, scale=1e6)
+
+    def summary(self) -> dict:
+        """Counters and reply latency (what a run's summary reports of the sensor)."""
+        return dict(self.counters) | {"latency": self.latency_percentiles()}

@@ -11,10 +11,13 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from rthshil.actuators import ACTUATORS, actuator_options
 from rthshil.config import ConfigError
+from rthshil.hostport import parse_host_port
+from rthshil.rsi.cycle import CYCLES_MS, DEFAULT_CYCLE_MS
 from rthshil.rsi.ethernet import load_ethernet_config
 from rthshil.scenario import load_scenario
-from rthshil.transfer import ACTUATORS
+from rthshil.transfer import MOTION_MODELS
 
 from .emulator import Emulator, EmulatorSettings
 
@@ -23,15 +26,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rsi-emulator", description=__doc__)
     p.add_argument("--server", default="127.0.0.1:49152", help="HOST:PORT of the RSI server")
     p.add_argument("--actuator", default="ideal", choices=ACTUATORS)
-    p.add_argument("--motion-model", default="independent", choices=("independent", "pd", "computed-torque"))
+    p.add_argument("--motion-model", default="independent", choices=MOTION_MODELS)
     p.add_argument("--pre-delay-ms", type=float, default=16.0, help="reply to motion, the protocol's cycle included")
     p.add_argument("--post-delay-ms", type=float, default=16.0, help="motion to RIst")
     p.add_argument("--jitter-ms", type=float, default=0.0, help="each datagram leaves up to this much late")
     p.add_argument("--loss", type=float, default=0.0, help="probability a datagram is lost (each direction)")
     p.add_argument("--duplicate", type=float, default=0.0, help="probability a datagram is sent twice")
     p.add_argument("--reorder", type=float, default=0.0, help="probability a datagram is sent after the next")
-    p.add_argument("--cycle-ms", type=float, default=4.0, choices=(4.0, 12.0), help="4 (#IPO_FAST) or 12 (#IPO)")
-    p.add_argument("--ipoc-step", type=int, default=4)
+    p.add_argument("--cycle-ms", type=float, default=DEFAULT_CYCLE_MS, choices=tuple(CYCLES_MS.values()),
+                   help="4 (#IPO_FAST) or 12 (#IPO)")
+    p.add_argument("--ipoc-step", type=int, help="IPOC advance per datagram (default: the cycle in ms, as a KR C4)")
     p.add_argument("--timeout", type=int, default=100, help="late packets before RSITimeout")
     p.add_argument("--timeout-mode", default="consecutive", choices=("consecutive", "cumulative"))
     p.add_argument("--correction", default="absolute", choices=("absolute", "relative"),
@@ -47,18 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _server(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit():
-        raise ConfigError(f"--server takes HOST:PORT, got '{text}'")
-    return host, int(port)
-
-
 async def _run(args: argparse.Namespace) -> dict:
     cfg = load_ethernet_config(args.ethernet_config)
-    opts = {"motion_model": args.motion_model} if args.actuator in ("kr16", "irb120") else {}
+    opts = actuator_options(args.actuator, args.motion_model)
     settings = EmulatorSettings(
-        server=_server(args.server), actuator=args.actuator, actuator_options=opts,
+        server=parse_host_port(args.server, None, "--server"), actuator=args.actuator, actuator_options=opts,
         pre_delay_ms=args.pre_delay_ms, post_delay_ms=args.post_delay_ms, jitter_ms=args.jitter_ms,
         loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, cycle_ms=args.cycle_ms,
         ipoc_step=args.ipoc_step, timeout=args.timeout, timeout_mode=args.timeout_mode,

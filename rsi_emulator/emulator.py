@@ -25,13 +25,13 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
-
+from rthshil.plant import CartesianMotion
 from rthshil.rsi.codec import Rejected, RobEncoder, SenDecoder
 from rthshil.rsi.ethernet import EthernetConfig
 from rthshil.scenario import Scenario
+from rthshil.stats import Histogram
 
-from .cell import Cell, CartesianRobot
+from .cell import Cell
 from .controller import PosCorr, PosCorrMon, RsiController, RsiStopped
 
 log = logging.getLogger("rsi_emulator")
@@ -49,7 +49,7 @@ class EmulatorSettings:
     duplicate: float = 0.0
     reorder: float = 0.0
     cycle_ms: float = 4.0
-    ipoc_step: int = 4
+    ipoc_step: int | None = None  # IPOC advance per datagram; None: the cycle in ms (4 or 12), as a KR C4
     ipoc_start: int = 115_859_599
     timeout: int = 100
     timeout_mode: str = "consecutive"
@@ -64,7 +64,7 @@ class EmulatorSettings:
 
 class Emulator(asyncio.DatagramProtocol):
     def __init__(self, config: EthernetConfig, settings: EmulatorSettings, scenario: Scenario | None = None,
-                 status_stream=sys.stderr):
+                 status_stream=sys.stderr):  # None: no status lines
         s = settings
         if s.cycle_ms not in (4.0, 12.0):
             raise ValueError("the RSI cycle is 4 ms (#IPO_FAST) or 12 ms (#IPO)")
@@ -74,7 +74,8 @@ class Emulator(asyncio.DatagramProtocol):
         self.config = config
         self.s = s
         self.cycle = s.cycle_ms * 1e-3
-        self.robot = CartesianRobot(s.actuator, **s.actuator_options)
+        self.ipoc_step = s.ipoc_step if s.ipoc_step is not None else round(s.cycle_ms)
+        self.robot = CartesianMotion(s.actuator, options=s.actuator_options, command_period_s=self.cycle)
         self.cell = Cell(self.robot, s.pre_delay_ms * 1e-3, s.post_delay_ms * 1e-3, self.cycle, scenario)
         self.controller = RsiController(config, s.correction, s.timeout, s.timeout_mode, s.poscorr, s.monitor)
         self.encoder = RobEncoder(config)
@@ -89,8 +90,11 @@ class Emulator(asyncio.DatagramProtocol):
         self.t_mono0 = time.monotonic()
         self.counters = {"sent": 0, "replies": 0, "matched": 0, "late": 0, "lost_out": 0, "lost_in": 0,
                          "duplicated": 0, "reordered": 0, "rejected_replies": 0, "type_mismatch": 0}
-        self.send_times: list[float] = []
-        self.log: list[tuple[float, float, float, float, float]] = []  # (t, corr Z, RIst Z, late, ...)
+        # send periods, bounded: |period - cycle| in 1 us bins, the longest, the first and last send
+        self.jitter = Histogram(100_000)
+        self.cycles_sent = 0
+        self._t_first_send = self._t_last_send = None
+        self.max_period_s = 0.0
         self.stop_reason: str | None = None
         self.exit_code = 0
         self.stop_requested = False  # set from outside: RSI_OFF at the next cycle
@@ -170,7 +174,7 @@ class Emulator(asyncio.DatagramProtocol):
         last_status = dict(sent=0, late=0)
         try:
             self._send(self.build(ipoc, 0.0, correction))
-            self.send_times.append(time.monotonic())
+            self._sent_at(time.monotonic())
             while True:
                 k += 1
                 t = k * self.cycle
@@ -195,17 +199,15 @@ class Emulator(asyncio.DatagramProtocol):
                 # 2. the cell: this correction is in force from the datagram it answers
                 self.cell.push_correction(t - self.cycle, correction[:3])
                 self.cell.advance_to(t + self.cycle)
-                self.log.append((t, correction[2], self.cell.measured_offset_mm(t)[2],
-                                 float(self.controller.late_total), self.cell.force_at(t)))
                 # 3. the next datagram
-                ipoc += s.ipoc_step
+                ipoc += self.ipoc_step
                 data = self.build(ipoc, t, correction)
                 if s.jitter_ms > 0:
                     loop.call_later(self.rng.uniform(0.0, s.jitter_ms) * 1e-3, self._send, data)
                 else:
                     self._send(data)
-                self.send_times.append(time.monotonic())
-                if t >= next_status:
+                self._sent_at(time.monotonic())
+                if t >= next_status and self.status_stream is not None:
                     next_status += s.status_every_s
                     c = self.counters
                     print(f"rsi-emulator: t {t:7.2f} s  cycles {k:6d}  late {c['late'] - last_status['late']:4d}/s  "
@@ -221,20 +223,30 @@ class Emulator(asyncio.DatagramProtocol):
         except RsiStopped as stop:
             self.stop_reason = stop.message
             self.exit_code = 2 if stop.error else 0
-            print(f"rsi-emulator: {stop.message}", file=self.status_stream, flush=True)
+            if self.status_stream is not None:
+                print(f"rsi-emulator: {stop.message}", file=self.status_stream, flush=True)
         finally:
             if self.transport is not None:
                 self.transport.close()
         return self.summary()
 
+    def _sent_at(self, now: float) -> None:
+        if self._t_last_send is not None:
+            period = now - self._t_last_send
+            self.jitter.add(round(abs(period - self.cycle) * 1e6))
+            self.max_period_s = max(self.max_period_s, period)
+        else:
+            self._t_first_send = now
+        self._t_last_send = now
+        self.cycles_sent += 1
+
     def summary(self) -> dict:
-        periods = np.diff(np.array(self.send_times)) * 1e3 if len(self.send_times) > 2 else np.array([])
         period = {}
-        if periods.size:
-            period = {"mean_ms": float(periods.mean()),
-                      "p99_jitter_ms": float(np.percentile(np.abs(periods - self.s.cycle_ms), 99)),
-                      "max_ms": float(periods.max())}
-        return {"stop": self.stop_reason, "exit_code": self.exit_code, "cycles": len(self.send_times),
+        if self.cycles_sent > 2:
+            mean = (self._t_last_send - self._t_first_send) / (self.cycles_sent - 1)  # type: ignore[operator]
+            period = {"mean_ms": mean * 1e3, "p99_jitter_ms": self.jitter.percentiles((99,))["p99_us"] * 1e-3,
+                      "max_ms": self.max_period_s * 1e3}
+        return {"stop": self.stop_reason, "exit_code": self.exit_code, "cycles": self.cycles_sent,
                 "delay_reported": self.controller.late_total, "counters": dict(self.counters),
                 "period": period, "correction_mode": self.s.correction, "actuator": self.s.actuator,
                 "pre_delay_ms": self.s.pre_delay_ms, "post_delay_ms": self.s.post_delay_ms,

@@ -30,6 +30,7 @@ from pathlib import Path
 from lxml import etree
 
 from .config import ConfigError
+from .rsi.cycle import CYCLES_MS
 from .rsi.ethernet import EthernetConfig, load_ethernet_config
 from .rsi.settings import ServeConfig, load_serve_config
 
@@ -207,10 +208,16 @@ class Doctor:
                              "the server's corrections are absolute: use RSI_ON(#ABSOLUTE, #IPO_FAST)")
             else:
                 self.ok(f"{path.name}: RSI_ON(#{m.group(1)})")
-            cycle = 4.0 if ipo == "IPO_FAST" else 12.0
-            if cycle != cfg.server.cycle_ms:
+            cycle = CYCLES_MS.get(ipo)
+            if cycle is None:
+                self.problem(f"{path.name}: RSI_ON(..., #{ipo}) is not an RSI cycle", "use #IPO_FAST (4 ms) or #IPO (12 ms)")
+            elif cycle != cfg.server.cycle_ms:
                 self.problem(f"{path.name}: RSI_ON(..., #{ipo}) runs a {cycle:g} ms cycle, the TOML says "
-                             f"{cfg.server.cycle_ms:g} ms", "make [server] cycle_ms and the RSI_ON cycle agree")
+                             f"{cfg.server.cycle_ms:g} ms: the rths task would integrate "
+                             f"{cfg.server.cycle_ms:g} ms of model per {cycle:g} ms of robot",
+                             "make [server] cycle_ms and the RSI_ON cycle agree")
+            else:
+                self.ok(f"{path.name}: RSI_ON cycle #{ipo} = [server] cycle_ms {cycle:g} ms")
         for call in ("RSI_MOVECORR", "RSI_OFF"):
             if not re.search(call + r"\s*\(", code, re.I):
                 self.problem(f"{path.name}: no {call}()", f"add {call}() after RSI_ON")

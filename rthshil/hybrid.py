@@ -52,10 +52,29 @@ class TrialRecord:
     e_track: np.ndarray  # z - z'meas
     z_command: np.ndarray  # zad as sent (after the bound)
     delta_ilc: np.ndarray  # dILC used in this trial
+    force_start: float = float("nan")  # F' the loop starts from (the static force m_exp g)
+    every: int = 4  # integrator steps per command period
     cycles_done: int = 0
     steps_done: int = 0
     command_clipped: int = 0
     faults: int = 0
+
+    def row(self, k: int) -> tuple[float, float, float, float, float, float]:
+        """Cycle ``k`` as one record row: ``(t_s, z_m, zad_m, z_meas_m, f_meas_n, f_damping_n)``.
+
+        ``t``, ``z``, ``zad`` and ``z'meas`` are those of the command instant t_k. The forces are
+        F' and Fd of the newest 1 ms step the command of cycle k was computed with (the step
+        ending at t_k); at cycle 0, where no step has run, the force the loop starts from (F' =
+        m_exp g, static equilibrium) and Fd = 0. The server's record and ``virtual --record``
+        are both made by this method.
+        """
+        i = k * self.every - 1
+        if k == 0 or i >= self.steps_done:
+            f, fd = (self.force_start, 0.0) if k == 0 else (float("nan"), float("nan"))
+        else:
+            f, fd = float(self.force_meas[i]), float(self.force_damping[i])
+        return (float(self.t_cycle[k]), float(self.z_cycle[k]), float(self.z_command[k]), float(self.z_meas[k]),
+                f, fd)
 
     def e_rms_rel(self) -> float:
         """RMS(e_track) / max|z| over the trial (the paper's relative tracking error)."""
@@ -109,7 +128,7 @@ class HybridLoop:
         return TrialRecord(
             np.arange(n) * self.dt, z(n), z(n), z(n), z(n), z(n), z(n),
             np.arange(c) * self.scenario.solver.command_period_s, z(c), z(c), z(c), z(c),
-            self.ilc.delta.copy(),
+            self.ilc.delta.copy(), self.scenario.static_interface_force_n, self.every,
         )
 
     def start_trial(self) -> None:
@@ -120,7 +139,15 @@ class HybridLoop:
         self._zmeas_prev = self.z0
         self._zdot_meas = 0.0
         self._force_ad = self.scenario.static_interface_force_n
+        # dILC as floats: numpy scalars would carry numpy arithmetic down the whole
+        # actuator/specimen chain (same values, several times the cost)
+        self._delta = self.record.delta_ilc.tolist()
         self._open = True
+
+    @property
+    def open(self) -> bool:
+        """A trial has started and has been neither ended nor aborted."""
+        return self._open
 
     @property
     def finished(self) -> bool:
@@ -164,7 +191,7 @@ class HybridLoop:
         e = z - z_meas
         # A catch-up cycle lands on the command instant its steps reached.
         k = min(num.k // self.every, self.cycles - 1) if steps else k
-        zad = z + self.ilc.delta[k] + self.kp * e
+        zad = z + self._delta[k] + self.kp * e
         lo, hi = self.z0 - self.command_limit, self.z0 + self.command_limit
         if not lo <= zad <= hi:
             rec.command_clipped += 1
@@ -188,3 +215,9 @@ class HybridLoop:
         if rec.cycles_done == self.cycles and np.all(np.isfinite(rec.e_track)):
             self.ilc.update(rec.e_track)
         return rec
+
+    def abort_trial(self) -> TrialRecord:
+        """Close the trial without learning from it (link lost, diverged, spoiled by the host)."""
+        self._open = False
+        self.trial += 1
+        return self.record

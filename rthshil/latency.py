@@ -22,10 +22,13 @@ import asyncio
 import math
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from .rsi.cycle import DEFAULT_CYCLE_MS
 from .rsi.ethernet import load_ethernet_config
+from .rsi.runner import ServerRunner
 from .rsi.server import RsiServer
 from .rsi.tasks import SineSettings, SineTask
 
@@ -65,15 +68,14 @@ def analyse(task: SineTask) -> dict:
 
 async def run_latency(duration_s: float, emulate: bool, robot: str, listen_port: int, actuator: str,
                       pre_delay_ms: float, post_delay_ms: float, settings: SineSettings | None = None,
-                      actuator_options: dict | None = None) -> dict:
+                      actuator_options: dict | None = None, cycle_ms: float = DEFAULT_CYCLE_MS) -> dict:
     eth = load_ethernet_config()
-    sine = SineSettings(**{**(settings or SineSettings()).__dict__, "duration_s": duration_s})
+    sine = replace(settings or SineSettings(), duration_s=duration_s)
     task = SineTask(sine)
-    server = RsiServer(eth, task, "127.0.0.1" if emulate else robot)
-    loop = asyncio.get_running_loop()
-    host = "127.0.0.1" if emulate else "0.0.0.0"
-    transport, _ = await loop.create_datagram_endpoint(lambda: server, local_addr=(host, 0 if emulate else listen_port))
-    port = transport.get_extra_info("sockname")[1]
+    server = RsiServer(eth, task, "127.0.0.1" if emulate else robot, cycle_s=cycle_ms * 1e-3)
+    runner = ServerRunner(server, "127.0.0.1" if emulate else "0.0.0.0", 0 if emulate else listen_port,
+                          status_log=not emulate)
+    port = await runner.start()
     emu = emu_task = None
     t0 = time.monotonic()
     try:
@@ -82,27 +84,26 @@ async def run_latency(duration_s: float, emulate: bool, robot: str, listen_port:
 
             emu = Emulator(eth, EmulatorSettings(server=("127.0.0.1", port), actuator=actuator,
                                                  actuator_options=actuator_options or {},
-                                                 pre_delay_ms=pre_delay_ms, post_delay_ms=post_delay_ms),
-                           status_stream=open("/dev/null", "w"))
+                                                 pre_delay_ms=pre_delay_ms, post_delay_ms=post_delay_ms,
+                                                 cycle_ms=cycle_ms), status_stream=None)
             emu_task = asyncio.create_task(emu.run())
         else:
             print(f"rthshil bench latency: waiting for the robot {robot} on port {port} ...", file=sys.stderr)
-        server.freeze()
-        while not task.finished:
-            await asyncio.sleep(0.05)
-            server.check_watchdog(time.monotonic())
+
+        def stop() -> bool:
             if emu_task is not None and emu_task.done():
-                break
-            if task.fault and server.last_arrival is None and task.commanded:
-                break
+                return True
+            return bool(task.fault and server.last_arrival is None and task.commanded)  # the link was lost
+
+        summary = await runner.run(stop_when=stop, stop_grace_s=0.1, handle_signals=not emulate)
         if emu is not None:
             emu.stop_requested = True
             await emu_task
     finally:
-        transport.close()
-        server.thaw()
+        if emu_task is not None and not emu_task.done():
+            emu_task.cancel()
+        runner.close()
     result = analyse(task)
-    summary = server.summary()
     return {"result": result, "server": summary, "emulator": emu.summary() if emu else None,
             "wall_s": time.monotonic() - t0}
 

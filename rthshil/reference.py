@@ -15,7 +15,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .scenario import Scenario
-from .substructure import numerical_substructure
+from .substructure import base_motion, numerical_substructure
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ def reference_solution(
     g = scenario.g
     kc, lam = sp.ground_stiffness_n_per_m, sp.ground_damping
 
-    zex0, half_a = scenario.zex0, 0.5 * scenario.excitation.amplitude_m
+    zex0, half_a = base_motion(scenario).zex0, 0.5 * scenario.excitation.amplitude_m
     w = 2.0 * math.pi * scenario.excitation.frequency_hz
 
     def rhs(t: float, s: np.ndarray) -> np.ndarray:
@@ -102,6 +102,7 @@ def reference_solution(
 def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float) -> ReferenceSolution:
     """The same for an n-DOF numerical substructure given by matrices."""
     model = numerical_substructure(scenario)
+    base = base_motion(scenario, model)
     a, bp, bh = model.state_space()
     sp, g = scenario.specimen, scenario.g
     kc, lam = sp.ground_stiffness_n_per_m, sp.ground_damping
@@ -112,11 +113,11 @@ def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float)
         x, y, yd = s[:n2], s[n2], s[n2 + 1]
         f = sp.stiffness_n_per_m * (x[iz] - y - sp.rest_length_m) + sp.damping_n_s_per_m * (x[iv] - yd)
         fc = max(0.0, -y * (kc - lam * yd)) if y < 0.0 else 0.0
-        zex, zexd = scenario.base_motion(t)
+        zex, zexd = base(t)
         dx = a @ x + bp @ np.array([zex, zexd]) + bh @ np.array([1.0, f])
         return np.concatenate([dx, [yd, (f - sp.mass_kg * g + fc) / sp.mass_kg]])
 
-    x0 = model.static_displacement(scenario.zex0, scenario.static_interface_force_n)
+    x0 = model.static_displacement(base.zex0, scenario.static_interface_force_n)
     s0 = np.concatenate([x0, np.zeros(model.n), [scenario.y0, 0.0]])
     t, states = _integrate_piecewise(rhs, s0, scenario, n2, method, rtol, atol)
     z, zd, y, yd = states[iz], states[iv], states[n2], states[n2 + 1]
@@ -126,8 +127,9 @@ def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float)
 
 def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol: float, atol: float):
     """solve_ivp from contact event to contact event; dense output sampled at dt."""
-    period, dt = scenario.excitation.period_s, scenario.solver.dt_s
-    t_out = np.arange(round(period / dt) + 1) * dt
+    # the trial's whole length (a whole number of command periods, see Scenario.trial_cycles)
+    period, dt = scenario.trial_duration_s, scenario.solver.dt_s
+    t_out = np.arange(scenario.trial_steps + 1) * dt
     out = np.empty((len(s0), len(t_out)))
 
     t0, s = 0.0, np.asarray(s0, dtype=float)

@@ -50,11 +50,10 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 
-from .transfer import InterfaceMotion, LimitViolation, servo_coefficients
+from .transfer import MOTION_MODELS, InterfaceMotion, LimitViolation, servo_coefficients
 
 log = logging.getLogger("rthshil.robot")
 
-MOTION_MODELS = ("independent", "pd", "computed-torque")
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ The experimental substructure (the specimen) is the lower mass ``m_exp`` on spri
 (rest length 0.1 m) and damper ``d_exp`` with Hunt-Crossley ground contact below it.
 
 Initial state: static equilibrium with the lower mass ``gap`` above the ground. One trial is
-one period of ``zex(t) = zex0 - A/2 (1 - cos(2 pi fex t))``. See ``docs/benchmark.md``.
+one period of ``zex(t) = zex0 - A/2 (1 - cos(2 pi fex t))`` (:class:`rthshil.substructure.BaseMotion`).
+See ``docs/benchmark.md``.
 
 Two scenarios are built in: ``kist-table1`` (the paper's virtual runs) and ``kist-table2``
 (its experimental parameters). Any scenario can be written to and read from TOML; every
@@ -19,14 +20,12 @@ substructure by a user's n-DOF linear model.
 
 from __future__ import annotations
 
+import math
 import tomllib
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Literal
-
-import numpy as np
 
 from .config import ConfigError, from_mapping, load_toml
 
@@ -88,8 +87,10 @@ class Numerical:
 
 
 @dataclass(frozen=True)
-class Specimen:
-    """The experimental substructure with Hunt-Crossley ground contact (exponent 1)."""
+class SpecimenSettings:
+    """The experimental substructure's parameters, Hunt-Crossley ground contact (exponent 1).
+
+    (The simulated specimen itself is :class:`rthshil.specimen.Specimen`.)"""
 
     mass_kg: float = 0.3813
     stiffness_n_per_m: float = 8650.0
@@ -156,7 +157,7 @@ class Scenario:
     g: float = 9.81
     excitation: Excitation = field(default_factory=Excitation)
     numerical: Numerical = field(default_factory=Numerical)
-    specimen: Specimen = field(default_factory=Specimen)
+    specimen: SpecimenSettings = field(default_factory=SpecimenSettings)
     ilc: IlcSettings = field(default_factory=IlcSettings)
     kp: float = 0.0
     npc: NpcSettings = field(default_factory=NpcSettings)
@@ -178,20 +179,26 @@ class Scenario:
                 raise ConfigError(f"'{key}' must be positive, got {value}")
         if self.solver.command_every < 1 or self.solver.specimen_substeps < 1:
             raise ConfigError("'solver.command_every' and 'solver.specimen_substeps' must be >= 1")
-        samples = self.excitation.period_s / self.solver.command_period_s
-        if abs(samples - round(samples)) > 1e-9:
-            raise ConfigError("the trial period must be a whole number of command periods")
 
     # -- derived quantities -------------------------------------------------------------
     @property
-    def trial_steps(self) -> int:
-        """1 kHz integrator steps in one trial."""
-        return round(self.excitation.period_s / self.solver.dt_s)
+    def trial_cycles(self) -> int:
+        """Command cycles in one trial: the excitation period in whole command periods.
+
+        1000 at the paper's 4 ms. When the period is not a whole number of command periods
+        (4 s at a 12 ms RSI cycle: 333.3), the trial runs on to the next whole cycle (334,
+        4.008 s), so that every command period integrates the same number of steps.
+        """
+        return math.ceil(self.excitation.period_s / self.solver.command_period_s - 1e-9)
 
     @property
-    def trial_cycles(self) -> int:
-        """Command cycles (250 Hz) in one trial."""
-        return self.trial_steps // self.solver.command_every
+    def trial_steps(self) -> int:
+        """Integrator steps in one trial (4000 at 1 kHz and 4 ms)."""
+        return self.trial_cycles * self.solver.command_every
+
+    @property
+    def trial_duration_s(self) -> float:
+        return self.trial_steps * self.solver.dt_s
 
     @property
     def static_interface_force_n(self) -> float:
@@ -206,17 +213,21 @@ class Scenario:
         s = self.specimen
         return s.gap_m + s.rest_length_m + self.static_interface_force_n / s.stiffness_n_per_m
 
-    def base_motion(self, t):
-        """Base height zex (m) and velocity (m/s) at time(s) ``t`` (s) into the trial."""
-        a, w = self.excitation.amplitude_m, 2.0 * np.pi * self.excitation.frequency_hz
-        return self.zex0 - 0.5 * a * (1.0 - np.cos(w * t)), -0.5 * a * w * np.sin(w * t)
 
-    @cached_property
-    def zex0(self) -> float:
-        """Base height that puts the interface at ``z0`` in static equilibrium."""
-        from .substructure import numerical_substructure
+def at_command_period(scenario: Scenario, period_s: float) -> Scenario:
+    """The scenario with its command period set to ``period_s`` (the robot's cycle).
 
-        return numerical_substructure(self).base_height_for(self.z0, self.static_interface_force_n)
+    The command period is the RSI cycle: 4 ms (``#IPO_FAST``) or 12 ms (``#IPO``). The
+    integrator keeps its step; the period must be a whole number of steps.
+    """
+    dt = scenario.solver.dt_s
+    every = round(period_s / dt)
+    if every < 1 or abs(every * dt - period_s) > 1e-9:
+        raise ConfigError(f"a command period of {period_s * 1e3:g} ms is not a whole number of "
+                          f"{dt * 1e3:g} ms integrator steps")
+    if every == scenario.solver.command_every:
+        return scenario
+    return replace(scenario, solver=replace(scenario.solver, command_every=every))
 
 
 BUILTIN = ("kist-table1", "kist-table2")

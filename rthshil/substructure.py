@@ -100,6 +100,28 @@ def numerical_substructure(scenario: Scenario) -> LinearModel:
     )
 
 
+@dataclass(frozen=True)
+class BaseMotion:
+    """The prescribed base height ``zex(t) = zex0 - A/2 (1 - cos(2 pi fex t))`` (m, s)."""
+
+    zex0: float
+    amplitude_m: float
+    frequency_hz: float
+
+    def __call__(self, t):
+        """Base height zex (m) and velocity (m/s) at time(s) ``t`` (s) into the trial."""
+        a, w = self.amplitude_m, 2.0 * np.pi * self.frequency_hz
+        return self.zex0 - 0.5 * a * (1.0 - np.cos(w * t)), -0.5 * a * w * np.sin(w * t)
+
+
+def base_motion(scenario: Scenario, model: LinearModel | None = None) -> BaseMotion:
+    """The scenario's base motion; ``zex0`` puts the interface at ``z0`` in static equilibrium."""
+    model = model or numerical_substructure(scenario)
+    zex0 = model.base_height_for(scenario.z0, scenario.static_interface_force_n)
+    ex = scenario.excitation
+    return BaseMotion(zex0, ex.amplitude_m, ex.frequency_hz)
+
+
 class NumericalSubstructure:
     """Steps the numerical substructure through one trial at the scenario's fixed step.
 
@@ -116,13 +138,13 @@ class NumericalSubstructure:
         self.stepper = LinearStepper(a, bp, bh, self.dt, self.method)
         n = self.model.n
         self._iz, self._iv = self.model.interface_dof, n + self.model.interface_dof
-        zex0 = scenario.zex0
-        x0 = self.model.static_displacement(zex0, scenario.static_interface_force_n)
+        self.base = base_motion(scenario, self.model)
+        x0 = self.model.static_displacement(self.base.zex0, scenario.static_interface_force_n)
         self.initial_state = np.concatenate([x0, np.zeros(n)])
         steps = scenario.trial_steps
         t0 = np.arange(steps) * self.dt
         self._forcing = self.stepper.prescribed_forcing(
-            lambda t: np.column_stack(scenario.base_motion(t)), t0
+            lambda t: np.column_stack(self.base(t)), t0
         )
         self._phi = self.stepper.phi
         self._h_one = self.stepper.h_held[:, 0].copy()

@@ -72,6 +72,11 @@ class TransportDelay:
         return xa + (xb - xa) * (ts - ta) / (tb - ta)
 
 
+# Joint-space motion models of the arms (rthshil.robot_arm), named here so that the actuator
+# registry and the command lines can list them without loading Pinocchio.
+MOTION_MODELS = ("independent", "pd", "computed-torque")
+
+
 class LimitViolation(RuntimeError):
     """An actuator asked to go where it cannot (no inverse kinematics, a joint limit)."""
 
@@ -183,26 +188,3 @@ def servo_coefficients(wn: float, zeta: float, dt: float):
                        np.array([[0.0, 0.0], [2.0 * zeta * wn, 1.0]]), dt, "exact")
     phi = tuple(st.phi.ravel())
     return phi, st.g[0][:, 0], st.g[1][:, 0], st.h_held[:, 0], st.h_held[:, 1]
-
-
-ACTUATORS = ("ideal", "second-order", "kr16", "irb120", "stewart")
-
-
-def make_actuator(name: str, dt: float, **options) -> Actuator:
-    """An actuator by name; ``options`` are its constructor's settings.
-
-    The arms (``kr16``, ``irb120``; option ``motion_model``) load Pinocchio on first use.
-    """
-    if name == "ideal":
-        return IdealActuator()
-    if name == "second-order":
-        return SecondOrderActuator(dt=dt, **options)
-    if name in ("kr16", "irb120"):
-        from .robot_arm import ArmActuator
-
-        return ArmActuator(name, dt, **options)
-    if name == "stewart":
-        from .stewart import StewartActuator
-
-        return StewartActuator(dt, **options)
-    raise ValueError(f"unknown actuator '{name}' (choose from {', '.join(ACTUATORS)})")

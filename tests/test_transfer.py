@@ -3,7 +3,8 @@ import math
 import pytest
 
 from rthshil.specimen import Specimen
-from rthshil.transfer import IdealActuator, SecondOrderActuator, TransportDelay, make_actuator
+from rthshil.actuators import make_actuator
+from rthshil.transfer import IdealActuator, SecondOrderActuator, TransportDelay
 
 
 def test_transport_delay_returns_the_input_tau_ago_interpolated():

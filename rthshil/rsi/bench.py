@@ -20,7 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+from ..stats import percentiles
+from .cycle import DEFAULT_CYCLE_S
 
 C_ECHO = r"""
 #include <arpa/inet.h>
@@ -56,14 +57,10 @@ def _free_port() -> int:
 
 
 def _pct(x: list[float]) -> dict[str, float]:
-    if not x:
-        return {}
-    a = np.array(x) / 1e3
-    return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)),
-            "p99.9_us": float(np.percentile(a, 99.9)), "max_us": float(a.max())}
+    return percentiles(x, scale=1e-3)  # ns -> us
 
 
-def run(datagrams: int = 2500, cycle_s: float = 0.004) -> dict:
+def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="rthshil-bench-"))
     procs: list[subprocess.Popen] = []
     try:

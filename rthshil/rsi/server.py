@@ -5,37 +5,42 @@ Per datagram (:meth:`RsiServer.datagram_received`, the hot path):
 1. from the configured robot address only (others are counted and ignored), size-capped,
    parsed by the Ethernet config's SEND part (:class:`~rthshil.rsi.codec.RobDecoder`); a
    rejected datagram gets no reply and is counted by reason;
-2. the robot's clock from IPOC differences: the IPOC step per cycle is learned from the
-   stream (the smallest positive difference seen), never assumed; a gap of k cycles is
-   counted and handed to the task, whose integrator then catches up k cycles; an old or
-   repeated IPOC is answered with the last correction and does not advance the task;
+2. the robot's clock from IPOC differences in units of the configured cycle (``cycle_s``: the
+   IPOC counts milliseconds, so 4 per datagram at ``#IPO_FAST``, 12 at ``#IPO``); a gap of k
+   cycles is counted and handed to the task, whose integrator then catches up k cycles; an
+   old or repeated IPOC is answered with the last correction and does not advance the task.
+   The smallest step the stream shows is checked against the configured one: a robot running
+   another cycle than the configuration says is a fault (Stop), not a silently slower model;
 3. the task's correction is bounded (absolute, per axis; and per cycle, in step) before it
    leaves the PC; a fault (the task's, a non-finite correction) sets ``Stop``;
 4. the reply, echoing the IPOC, goes to the sender's address and port; the reply latency
-   (arrival to ``sendto``, monotonic ns) goes into a 1 us histogram.
+   (arrival to ``sendto``, monotonic ns) goes into a 1 us histogram; one record row (the
+   task's :meth:`record_row` and the link's latency and flags) goes into a preallocated ring.
 
-No logging and no file I/O on the hot path: counters, and a once-a-second housekeeping task
-that logs a summary, flushes the recording and runs the watchdog (which ends a trial safely
-when datagrams stop). Garbage collection is frozen while the task runs.
+No logging and no file I/O on the hot path. Everything else runs on the housekeeping side
+(:class:`~rthshil.rsi.runner.ServerRunner`): the watchdog, the status line, and the listeners
+(:class:`~rthshil.rsi.listener.Listener`: the recorder, a monitor) that drain the ring.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
-
+from ..record import FLAG_CLIPPED, FLAG_GAP, FLAG_STALE, FLAG_STOP, RowRing
+from ..stats import Histogram
 from . import realtime
 from .codec import RobDecoder, Rejected, SenEncoder
+from .cycle import DEFAULT_CYCLE_S, ipoc_step_of
 from .ethernet import EthernetConfig
-from .recorder import FLAG_CLIPPED, FLAG_GAP, FLAG_STALE, FLAG_STOP, Recorder
 from .tasks import ZERO, Task
 
 log = logging.getLogger("rthshil.server")
+
+# datagrams after which the stream's IPOC step is compared with the configured one
+STEP_CHECK_AFTER = 25
 
 
 @dataclass(frozen=True)
@@ -63,42 +68,24 @@ class Counters:
     watchdog: int = 0
 
 
-class LatencyHistogram:
-    """Reply latencies in 1 us bins up to 100 ms (the last bin holds everything above)."""
-
-    def __init__(self, bins: int = 100_000):
-        self.counts = np.zeros(bins, dtype=np.int64)
-        self.n = 0
-
-    def add_ns(self, ns: int) -> None:
-        i = ns // 1000
-        self.counts[i if i < len(self.counts) else -1] += 1
-        self.n += 1
-
-    def percentiles_us(self, qs=(50, 99, 99.9)) -> dict[str, float]:
-        if self.n == 0:
-            return {}
-        cum = np.cumsum(self.counts)
-        out = {f"p{q:g}_us": float(np.searchsorted(cum, q / 100.0 * self.n) + 1) for q in qs}
-        out["max_us"] = float(np.flatnonzero(self.counts)[-1] + 1)
-        return out
-
-
 class RsiServer(asyncio.DatagramProtocol):
     def __init__(self, config: EthernetConfig, task: Task, robot_host: str | None = "127.0.0.1",
-                 limits: Limits = Limits(), cycle_s: float = 0.004, watchdog_s: float = 0.1,
-                 recorder: Recorder | None = None, message: str = "rthshil", freeze_gc: bool = True):
+                 limits: Limits = Limits(), cycle_s: float = DEFAULT_CYCLE_S, watchdog_s: float = 0.1,
+                 message: str = "rthshil", freeze_gc: bool = True, ring_capacity: int = 8192):
         self.config = config
         self.task = task
         self.robot_host = robot_host
         self.limits = limits
         self.cycle_s = cycle_s
+        self.ipoc_step = ipoc_step_of(cycle_s)  # the configured IPOC advance per cycle
+        self.stream_step: int | None = None  # the smallest positive advance the stream has shown
         self.watchdog_s = watchdog_s
-        self.recorder = recorder
         self.decoder = RobDecoder(config)
         self.encoder = SenEncoder(config)
         self.counters = Counters()
-        self.latency = LatencyHistogram()
+        self.latency = Histogram(100_000)  # reply latency, 1 us bins up to 100 ms
+        self.ring = RowRing(ring_capacity)  # record rows, drained by the housekeeping side
+        self._accepted = 0
         self.freeze_gc = freeze_gc
         self.transport: asyncio.DatagramTransport | None = None
         # the reply's values, in the RECEIVE part's order, and where each comes from
@@ -114,7 +101,6 @@ class RsiServer(asyncio.DatagramProtocol):
             self._values[self._stop_slot] = False
         if not self._corr_slots:
             log.warning("%s: RECEIVE has no RKorr.X..C: corrections cannot be sent", config.path)
-        self.ipoc_step: int | None = None  # learned from the stream; kept across sessions
         self.reset_session()
         self.stop = False
         self.fault: str | None = None
@@ -161,8 +147,8 @@ class RsiServer(asyncio.DatagramProtocol):
                 c.stale_ipoc += 1
                 flags |= FLAG_STALE
             else:
-                if self.ipoc_step is None or d < self.ipoc_step:
-                    self.ipoc_step = d
+                if self.stream_step is None or d < self.stream_step:
+                    self.stream_step = d
                 cycles = max(1, round(d / self.ipoc_step))
                 if cycles > 1:
                     c.ipoc_gaps += 1
@@ -176,8 +162,13 @@ class RsiServer(asyncio.DatagramProtocol):
         if not stale:
             self.last_ipoc = ipoc
             self.last_arrival = t_arrival
-            if self.ipoc_step:
-                self.robot_time = (ipoc - self.ipoc0) / self.ipoc_step * self.cycle_s  # type: ignore[operator]
+            self.robot_time = (ipoc - self.ipoc0) / self.ipoc_step * self.cycle_s  # type: ignore[operator]
+            self._accepted += 1
+            if self._accepted == STEP_CHECK_AFTER and self.stream_step != self.ipoc_step and not self.fault:
+                self.fault = (f"the robot's IPOC advances by {self.stream_step} per datagram, but the configured "
+                              f"cycle is {self.cycle_s * 1e3:g} ms (IPOC step {self.ipoc_step}): set [server] "
+                              "cycle_ms to the RSI_ON cycle (4 for #IPO_FAST, 12 for #IPO)")
+                self.stop = True
             corr = ZERO
             if not self.stop:
                 try:
@@ -208,22 +199,8 @@ class RsiServer(asyncio.DatagramProtocol):
         self.transport.sendto(reply, addr)  # type: ignore[union-attr]
         c.replies += 1
         lat = time.monotonic_ns() - t_ns
-        self.latency.add_ns(lat)
-        if self.recorder is not None:
-            self._record(ipoc, lat, flags)
-
-    def _record(self, ipoc: int, lat_ns: int, flags: int) -> None:
-        loop = getattr(self.task, "loop", None)
-        nan = math.nan
-        if loop is not None and getattr(self.task, "phase", "") == "trial" and loop.record.cycles_done:
-            rec = loop.record
-            k = rec.cycles_done - 1
-            i = rec.steps_done - 1
-            self.recorder.record(ipoc, self.robot_time, rec.z_cycle[k], rec.z_command[k], rec.z_meas[k],
-                                 rec.force_meas[i] if i >= 0 else nan, rec.force_damping[i] if i >= 0 else nan,
-                                 lat_ns * 1e-3, flags)
-        else:
-            self.recorder.record(ipoc, self.robot_time, nan, nan, nan, nan, nan, lat_ns * 1e-3, flags)
+        self.latency.add(lat // 1000)
+        self.ring.put((ipoc, self.robot_time, *self.task.record_row(), lat * 1e-3, flags))
 
     def _bound(self, corr) -> tuple[list[float], bool]:
         lim = self.limits
@@ -279,51 +256,7 @@ class RsiServer(asyncio.DatagramProtocol):
             "rejected": dict(c.rejected), "ipoc_gaps": c.ipoc_gaps, "cycles_missed": c.cycles_missed,
             "stale_ipoc": c.stale_ipoc, "robot_late_packets": c.robot_late, "clipped": c.clipped,
             "stop_replies": c.stops, "watchdog_trips": c.watchdog, "ipoc_step": self.ipoc_step,
-            "fault": self.fault, "latency": self.latency.percentiles_us(), "task": self.task.summary(),
+            "stream_ipoc_step": self.stream_step, "record_overruns": self.ring.overruns,
+            "fault": self.fault, "latency": self.latency.percentiles(), "task": self.task.summary(),
         }
 
-
-async def serve(server: RsiServer, host: str, port: int, duration_s: float | None = None,
-                status_every_s: float = 1.0, stop_when_finished: bool = True, stop_grace_s: float = 0.3) -> dict:
-    """Run ``server`` on ``host:port`` until the task finishes, ``duration_s`` passes or cancel.
-
-    A finished task keeps being answered with ``Stop`` for ``stop_grace_s``, so that the
-    controller's RSI_MOVECORR returns normally instead of timing out.
-    """
-    loop = asyncio.get_running_loop()
-    transport, _ = await loop.create_datagram_endpoint(lambda: server, local_addr=(host, port))
-    server.freeze()  # before the first datagram
-    t0 = time.monotonic()
-    next_status = t0 + status_every_s
-    seen = 0
-    finished_at: float | None = None
-    try:
-        while True:
-            await asyncio.sleep(min(0.05, server.watchdog_s / 2))
-            now = time.monotonic()
-            server.check_watchdog(now)
-            if server.last_arrival is not None:
-                server.freeze()  # again after a link loss thawed it
-            if now >= next_status:
-                next_status += status_every_s
-                if server.recorder is not None:
-                    server.recorder.flush()
-                c = server.counters
-                log.info("cycles %d (+%d/s), rejected %d, foreign %d, gaps %d, robot late %d, clipped %d, "
-                         "reply p99 %s us%s", c.replies, c.datagrams - seen, sum(c.rejected.values()), c.foreign,
-                         c.ipoc_gaps, c.robot_late, c.clipped, server.latency.percentiles_us().get("p99_us"),
-                         f", FAULT {server.fault}" if server.fault else "")
-                seen = c.datagrams
-            if duration_s is not None and now - t0 >= duration_s:
-                break
-            if stop_when_finished and server.task.finished:
-                if finished_at is None:
-                    finished_at = now
-                if now - finished_at >= stop_grace_s:
-                    break
-    finally:
-        transport.close()
-        server.thaw()
-        if server.recorder is not None:
-            server.recorder.close()
-    return server.summary()

@@ -10,7 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..config import from_mapping, load_toml
+from ..config import ConfigError, from_mapping, load_toml
+from ..forcesource import VENDORS, SensorSpec
+from .cycle import DEFAULT_CYCLE_MS, check_cycle_ms
 from .server import Limits
 from .tasks import ForceChannel, SineSettings
 
@@ -25,20 +27,37 @@ class ServerSection:
     signal_flow: str = ""  # the .rsix (RSI 4+) or .rsi.xml (RSI 3), for rthshil doctor
     krl_program: str = ""  # the KRL .src, for rthshil doctor
     correction: str = "absolute"  # the RSI_ON mode the tasks are written for
-    cycle_ms: float = 4.0  # 4 for #IPO_FAST, 12 for #IPO
+    cycle_ms: float = DEFAULT_CYCLE_MS  # 4 for #IPO_FAST, 12 for #IPO: the command period of every task
     watchdog_ms: float = 100.0
     record_dir: str = "records"
     message: str = "rthshil"
 
+    def __post_init__(self) -> None:
+        check_cycle_ms(self.cycle_ms, "server.cycle_ms")
+        if not self.watchdog_ms > 0:
+            raise ConfigError(f"'server.watchdog_ms' must be positive, got {self.watchdog_ms}")
+
 
 @dataclass(frozen=True)
 class SensorSection:
+    vendor: str = "ati-netcanoem"  # the force source (rthshil.forcesource.VENDORS)
     interface: str = "socketcan"
     channel: str = "can0"
     base_id: int = 0x20
     rate_hz: float = 1000.0
     tare_samples: int = 100
     force: ForceChannel = field(default_factory=ForceChannel)
+
+    def __post_init__(self) -> None:
+        if self.vendor not in VENDORS:
+            raise ConfigError(f"'sensor.vendor' must be one of {', '.join(VENDORS)}, got {self.vendor!r}")
+        if not self.rate_hz > 0:
+            raise ConfigError(f"'sensor.rate_hz' must be positive, got {self.rate_hz}")
+
+    def spec(self, bus: str | None = None) -> SensorSpec:
+        """The bus to open: ``bus`` (INTERFACE:CHANNEL, e.g. from ``--can``) or the section's."""
+        iface, _, channel = (bus or f"{self.interface}:{self.channel}").partition(":")
+        return SensorSpec(iface, channel, self.base_id, self.rate_hz)
 
 
 @dataclass(frozen=True)

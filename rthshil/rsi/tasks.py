@@ -9,11 +9,16 @@ missed one) and the monotonic arrival time (s). It returns the Cartesian correct
 * ``hold``: zero correction, a link check.
 * ``sine``: the latency benchmark's 3-D task-space sine, amplitude and frequency per axis,
   faded in and out over ``ramp_s``.
-* ``rths``: the hybrid experiment. Per trial: ``settle`` (zero correction, the robot at the start
-  pose, its Z taken as the reference), ``trial`` (one period of the scenario through
-  :class:`~rthshil.hybrid.HybridLoop`, the force of each 1 kHz step from the sensor's sample of
-  that instant), ``return`` (the correction ramped back to zero, and Eq. 1 computed), then the
-  next trial, and ``done`` (zero correction).
+* ``rths``: the hybrid experiment, the core's :class:`~rthshil.trials.TrialDriver` (the same as
+  the virtual experiment's): per trial ``settle`` (zero correction, the robot at rest at the
+  start pose), ``trial`` (one period of the scenario through the hybrid loop, the robot's Z at
+  the trial's first cycle taken as the start, the force of each 1 ms step from the sensor's
+  sample of that instant), ``return`` (the correction ramped back to zero; Eq. 1 was applied
+  at the trial's end), then the next trial, and ``done`` (zero correction). The command
+  period is the robot's cycle: 4 integrator steps per datagram at 4 ms, 12 at 12 ms.
+
+Each task also gives the record row of its last cycle (:meth:`record_row`), which the server
+puts into its ring for the recorder and other listeners.
 """
 
 from __future__ import annotations
@@ -23,13 +28,19 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
+from ..forcesource import ForceSource
 from ..hybrid import HybridLoop
-from ..scenario import Scenario
+from ..scenario import Scenario, at_command_period
+from ..trials import PHASE_CODES, TrialDriver, TrialResult
 from .codec import RobMessage
+from .cycle import DEFAULT_CYCLE_S
 
 log = logging.getLogger("rthshil.task")
 
 ZERO = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+NAN = math.nan
+# (phase, trial, k, z, zad, z_meas, f_meas, f_damping) of a cycle outside any trial
+NO_ROW = (NAN, 0, -1, NAN, NAN, NAN, NAN, NAN)
 
 
 class Task(Protocol):
@@ -40,6 +51,10 @@ class Task(Protocol):
     def on_cycle(self, msg: RobMessage, t_robot: float, cycles: int, t_arrival: float) -> tuple[float, ...]: ...
 
     def on_link_lost(self) -> None: ...
+
+    def record_row(self) -> tuple[float, ...]:
+        """``(phase, trial, k, z_m, zad_m, z_meas_m, f_meas_n, f_damping_n)`` of the last cycle."""
+        ...
 
     def summary(self) -> dict: ...
 
@@ -61,6 +76,9 @@ class HoldTask:
 
     def on_link_lost(self) -> None:
         pass
+
+    def record_row(self) -> tuple[float, ...]:
+        return NO_ROW
 
     def summary(self) -> dict:
         return {"task": self.name, "cycles": self.cycles}
@@ -108,6 +126,9 @@ class SineTask:
     def on_link_lost(self) -> None:
         self.fault = "link lost during the sine"
 
+    def record_row(self) -> tuple[float, ...]:
+        return NO_ROW
+
     def summary(self) -> dict:
         return {"task": self.name, "cycles": len(self.commanded), **self.s.__dict__}
 
@@ -131,135 +152,99 @@ class ForceChannel:
     fault_after_s: float = 0.05
 
 
-@dataclass
-class RthsTrial:
-    trial: int
-    e_rms_rel: float
-    e_max_m: float
-    npc_max_force_n: float
-    npc_energy_j: float
-    invalid_force_samples: int
-    completed: bool
-
-
 class RthsTask:
     """The hybrid experiment over RSI: trials of ILC + NPC + P, force from a sensor driver.
 
-    ``sensor`` is anything with ``sample_at(t)`` returning a sample with ``wrench`` and
-    ``valid`` (an :class:`ftsensor.FTSensor`).
+    ``sensor`` is a :class:`~rthshil.forcesource.ForceSource` (an :class:`ftsensor.FTSensor`).
+    ``cycle_s`` is the robot's cycle, which sets the command period of the scenario.
     """
 
     name = "rths"
 
-    def __init__(self, scenario: Scenario, sensor, trials: int = 20, settle_s: float = 1.0,
-                 return_s: float = 2.0, force: ForceChannel = ForceChannel(), command_limit_m: float = 0.05):
-        self.scenario = scenario
+    def __init__(self, scenario: Scenario, sensor: ForceSource, trials: int = 20, settle_s: float = 1.0,
+                 return_s: float = 2.0, force: ForceChannel = ForceChannel(), command_limit_m: float = 0.05,
+                 cycle_s: float = DEFAULT_CYCLE_S):
+        self.scenario = at_command_period(scenario, cycle_s)
         self.sensor = sensor
-        self.trials = trials
-        self.settle_s, self.return_s = settle_s, return_s
         self.force = force
-        self.loop = HybridLoop(scenario, command_limit_m=command_limit_m)
-        self.dt = scenario.solver.dt_s
-        self.per_cycle = scenario.solver.command_every
+        self.loop = HybridLoop(self.scenario, command_limit_m=command_limit_m)
+        self.driver = TrialDriver(self.loop, trials, settle_cycles=round(settle_s / cycle_s),
+                                  return_cycles=round(return_s / cycle_s), divergence_limit_m=command_limit_m)
+        self.dt = self.scenario.solver.dt_s
+        self.per_cycle = self.scenario.solver.command_every
         self.z0 = self.loop.z0
-        self.phase = "settle"
-        self.phase_t0: float | None = None
-        self.trial = 0
-        self.results: list[RthsTrial] = []
-        self.finished = False
         self.fault: str | None = None
-        self._z_start_mm: float | None = None
-        self._last_f = scenario.static_interface_force_n
-        self._invalid = 0
-        self._corr_z = 0.0
-        self._return_from = 0.0
+        self._last_f = self.scenario.static_interface_force_n
         self._forces: list[float] = []
-        self.records = []  # the TrialRecord of every completed trial
+        self._row: tuple[float, ...] = NO_ROW
 
-    # -- phases --------------------------------------------------------------------------------
+    @property
+    def phase(self) -> str:
+        return self.driver.phase
+
+    @property
+    def finished(self) -> bool:
+        return self.driver.finished
+
+    @property
+    def results(self) -> list[TrialResult]:
+        return self.driver.results
+
     def on_cycle(self, msg: RobMessage, t_robot: float, cycles: int, t_arrival: float) -> tuple[float, ...]:
-        if self.phase_t0 is None:
-            self.phase_t0 = t_robot
-        t = t_robot - self.phase_t0
         pose = msg.pose("RIst")
+        driver = self.driver
         if pose is None:
             self.fault = "the robot sends no RIst: the rths task needs the actual pose"
-            return self._z_only(self._corr_z)
-        if self.phase == "settle":
-            self._z_start_mm = pose[2]  # the last settled value is the trial's reference
-            if t >= self.settle_s:
-                self._begin_trial(t_robot)
-            return ZERO
-        if self.phase == "trial":
-            return self._trial_cycle(pose[2], cycles, t_arrival, t_robot)
-        if self.phase == "return":
-            frac = min(1.0, t / self.return_s) if self.return_s > 0 else 1.0
-            self._corr_z = self._return_from * (0.5 + 0.5 * math.cos(math.pi * frac))
-            if frac >= 1.0:
-                self._corr_z = 0.0
-                if self.trial >= self.trials:
-                    self.phase, self.finished = "done", True
-                    log.debug("rths: %d trials done", self.trial)
-                else:
-                    self.phase, self.phase_t0 = "settle", t_robot
-            return self._z_only(self._corr_z)
-        return ZERO
+            return self._z_only((driver.command - self.z0) * 1e3)
+        forces = self._force_samples(cycles, t_arrival) if driver.wants_forces else ()
+        zad = driver.cycle(pose[2] * 1e-3, forces, cycles)
+        row = driver.row
+        self._row = row if row is not None else (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
+        return self._z_only((zad - self.z0) * 1e3)
 
-    def _begin_trial(self, t_robot: float) -> None:
-        self.trial += 1
-        self.phase, self.phase_t0 = "trial", t_robot
-        self._invalid = 0
-        self.loop.start_trial()
-        log.debug("rths: trial %d starts", self.trial)
+    def _force_samples(self, cycles: int, t_arrival: float) -> list[float]:
+        """F' of each 1 ms step since the last datagram, newest valid sample at each step's start.
 
-    def _trial_cycle(self, z_mm: float, cycles: int, t_arrival: float, t_robot: float) -> tuple[float, ...]:
-        loop, dt = self.loop, self.dt
-        z_meas = self.z0 + (z_mm - self._z_start_mm) * 1e-3  # type: ignore[operator]
-        if loop.record.cycles_done == 0:
-            zad = loop.cycle(z_meas, ())
-        else:
-            n = cycles * self.per_cycle
-            forces = self._forces
-            forces.clear()
-            fc = self.force
-            for i in range(n):
-                t_i = t_arrival - (n - i) * dt
-                s = self.sensor.valid_sample_at(t_i)
-                age = t_i - s.t if s is not None else math.inf
-                if age > fc.stale_after_s:
-                    self._invalid += 1
-                    if age > fc.fault_after_s:
-                        self.fault = f"force sensor: no valid force for {age * 1e3:.0f} ms"
-                if s is not None:
-                    self._last_f = fc.sign * s.wrench[fc.component] + fc.offset_n
-                forces.append(self._last_f)
-            zad = loop.cycle(z_meas, forces)
-        self._corr_z = (zad - self.z0) * 1e3
-        if loop.finished:
-            self._end_trial(t_robot, completed=True)
-        return self._z_only(self._corr_z)
-
-    def _end_trial(self, t_robot: float, completed: bool) -> None:
-        rec = self.loop.end_trial() if completed else self.loop.record
-        self.records.append(rec)
-        n = rec.cycles_done
-        self.results.append(RthsTrial(
-            self.trial, rec.e_rms_rel() if n > 2 else math.nan, rec.e_max() if n else math.nan,
-            rec.npc_max_force(), rec.npc_energy(self.dt), self._invalid, completed))
-        log.debug("rths: trial %d %s, e_rms_rel %.3e", self.trial, "done" if completed else "aborted",
-                 self.results[-1].e_rms_rel)
-        self.phase, self.phase_t0 = "return", t_robot
-        self._return_from = self._corr_z
+        Why the PC clock: the sensor's samples carry the PC's monotonic time, and the robot's
+        IPOC clock is not synchronised with it. The steps are therefore placed on the PC clock,
+        backwards from this datagram's arrival (the PC instant nearest to the robot's
+        measurement, later by the one-way latency, about 0.1 ms on a direct link): the last
+        step starts ``dt`` before the arrival. The robot's clock (IPOC) counts the steps, the
+        PC's clock picks their force samples.
+        """
+        n = cycles * self.per_cycle
+        forces = self._forces
+        forces.clear()
+        fc, dt = self.force, self.dt
+        invalid = 0
+        for i in range(n):
+            t_i = t_arrival - (n - i) * dt
+            s = self.sensor.valid_sample_at(t_i)
+            age = t_i - s.t if s is not None else math.inf
+            if age > fc.stale_after_s:
+                invalid += 1
+                if age > fc.fault_after_s and not self.fault:
+                    self.fault = f"force sensor: no valid force for {age * 1e3:.0f} ms"
+            if s is not None:
+                self._last_f = fc.sign * s.wrench[fc.component] + fc.offset_n
+            forces.append(self._last_f)
+        if invalid:
+            self.driver.count_invalid_forces(invalid)
+        return forces
 
     @staticmethod
     def _z_only(z_mm: float) -> tuple[float, ...]:
         return (0.0, 0.0, z_mm, 0.0, 0.0, 0.0)
 
+    def record_row(self) -> tuple[float, ...]:
+        return self._row
+
     def on_link_lost(self) -> None:
         if self.phase == "trial":
-            self.fault = f"link lost in trial {self.trial}: trial aborted, not learned from"
-            self.loop._open = False
-            self.phase = "aborted"
+            self.fault = f"link lost in trial {self.driver.trial}: trial aborted, not learned from"
+            self.driver.abort_trial("link lost")
+            self.driver.stop()
 
     def summary(self) -> dict:
-        return {"task": self.name, "phase": self.phase, "trials": [r.__dict__ for r in self.results]}
+        return {"task": self.name, "phase": self.phase, "command_period_s": self.scenario.solver.command_period_s,
+                "trials": [r.as_dict() for r in self.results]}

@@ -1,0 +1,41 @@
+"""The ``rthshil`` command line, one module per command.
+
+reference, accuracy, scenario (:mod:`.scenario`), virtual, loopback, serve, doctor, bench,
+nonlinearity. Each module has ``add_parser(sub)``; the function it sets runs the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from typing import Sequence
+
+from ..config import ConfigError
+from . import bench, doctor, loopback, nonlinearity, scenario, serve, virtual
+
+COMMANDS = (scenario, virtual, nonlinearity, loopback, doctor, serve, bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rthshil", description="Real-time hybrid substructuring with robot arms.")
+    parser.add_argument("-v", "--verbose", action="store_true")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for module in COMMANDS:
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"rthshil: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rthshil: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,141 @@
+"""``rthshil bench``: benchmarks that print JSON (virtual, actuators, rsi, latency, nonlinearity)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ..config import ConfigError
+from ..hostport import parse_host_port
+from .common import add_cycle_arg, add_motion_model_arg, check_actuators, is_arm, options_for, positive, write_json
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("bench", help="benchmarks that print JSON")
+    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity"))
+    p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
+    p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
+    p.add_argument("--emulate", action="store_true", help="latency: run against the emulator")
+    add_motion_model_arg(p)
+    add_cycle_arg(p)
+    p.add_argument("--pre-delay-ms", type=float, default=16.0)
+    p.add_argument("--post-delay-ms", type=float, default=16.0)
+    p.add_argument("--duration", type=float, default=90.0, help="latency: seconds of sine")
+    p.add_argument("--expect-ms", type=float, default=32.0)
+    p.add_argument("--tolerance-ms", type=float, default=2.0)
+    p.add_argument("--plots", help="latency: folder for the commanded-vs-measured figure")
+    p.add_argument("--scenario", default="kist-table1")
+    p.add_argument("--actuator", help="virtual: default second-order; latency: default ideal")
+    p.add_argument("--delay-ms", type=float, default=10.0)
+    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--repeat", type=int, default=3, help="virtual, nonlinearity: runs; the best (and median) is reported")
+    p.add_argument("--json", help="result file (default: stdout)")
+    p.set_defaults(func=run)
+
+
+def bench_actuators(steps: int = 4000) -> list[dict[str, Any]]:
+    """Cost (us) of one 1 kHz actuator step, per actuator and motion model, on a 0.25 Hz heave."""
+    import math
+
+    from ..actuators import REGISTRY, make_actuator
+
+    cases = [(name, {"motion_model": m} if m else {}) for name, kind in REGISTRY.items()
+             for m in (kind.motion_models or (None,))]
+    out = []
+    for name, opts in cases:
+        act = make_actuator(name, 0.001, **opts)
+        act.reset(0.1)
+        refs = [0.1 - 0.005 * (1.0 - math.cos(2.0 * math.pi * 0.25 * k * 0.001)) for k in range(1, steps + 1)]
+        t0 = time.perf_counter()
+        for r in refs:
+            act.step(0.001, r)
+        out.append({"actuator": name, **opts, "us_per_step": (time.perf_counter() - t0) / steps * 1e6})
+    return out
+
+
+def bench_latency(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from ..latency import report, run_latency
+
+    if bool(args.target) == bool(args.emulate):
+        raise ConfigError("bench latency takes either --target ROBOT[:PORT] (a real KR C4) or --emulate")
+    positive("--duration", args.duration)
+    actuator = check_actuators(args.actuator or "ideal")[0]
+    robot, port = parse_host_port(args.target, 49152, "--target") if args.target else ("127.0.0.1", 0)
+    opts = options_for(actuator, args) if is_arm(actuator) else {}
+    run_ = asyncio.run(run_latency(args.duration, args.emulate, robot, port, actuator, args.pre_delay_ms,
+                                   args.post_delay_ms, actuator_options=opts, cycle_ms=args.cycle_ms))
+    out = report(run_, args.expect_ms, args.tolerance_ms)
+    out["actuator"] = actuator if args.emulate else "real robot"
+    if args.plots:
+        from ..plots import latency_trace
+
+        out["plots"] = [str(latency_trace(run_["result"], Path(args.plots) / "latency_command_vs_measured.png"))]
+    write_json(args.json, out)
+    axes = ", ".join(f"{k} {v['delay_ms']:.2f} ms" for k, v in out["axes"].items())
+    print(f"total delay {out['estimated_delay_ms']:.2f} ms ({axes}); {out['packets']} packets, lost {out['lost']}, "
+          f"late {out['late']}; expected {args.expect_ms:g} +- {args.tolerance_ms:g} ms: {out['verdict']}",
+          file=sys.stderr)
+    return 0 if out["verdict"] == "PASS" else 1
+
+
+def bench_virtual(args: argparse.Namespace) -> int:
+    actuator = check_actuators(args.actuator or "second-order")[0]
+    cmd = [sys.executable, "-m", "rthshil", "virtual", "--scenario", args.scenario, "--actuator", actuator,
+           "--delay-ms", str(args.delay_ms), "--trials", str(args.trials), "--quiet", "--json", "-"]
+    runs = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            print(proc.stderr, file=sys.stderr)
+            return proc.returncode
+        result = json.loads(proc.stdout)
+        runs.append({"process_wall_s": wall, "in_process_wall_s": result["wall_s"],
+                     "simulated_s": result["simulated_s"]})
+    best = min(runs, key=lambda r: r["process_wall_s"])
+    write_json(args.json, {
+        "benchmark": "virtual campaign, one process, start-up included",
+        "command": " ".join(cmd[1:]),
+        "trials": args.trials,
+        "simulated_s": best["simulated_s"],
+        "process_wall_s": best["process_wall_s"],
+        "realtime_factor": best["simulated_s"] / best["process_wall_s"],
+        "realtime_factor_excluding_startup": best["simulated_s"] / best["in_process_wall_s"],
+        "runs": runs,
+        "target_realtime_factor": 20 if is_arm(actuator) or actuator == "stewart" else 50,  # the paper-scale models
+    })
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.repeat < 1:
+        raise ConfigError(f"--repeat must be at least 1, got {args.repeat}")
+    if args.what == "latency":
+        return bench_latency(args)
+    if args.what == "rsi":
+        from ..rsi.bench import run as bench_rsi
+
+        positive("--datagrams", args.datagrams)
+        write_json(args.json, bench_rsi(args.datagrams))
+        return 0
+    if args.what == "nonlinearity":
+        from ..analysis.bench import run as bench_nonlinearity
+
+        out = bench_nonlinearity(args.repeat)
+        write_json(args.json, out)
+        print(f"{out['score_s_per_record']:.1f} s to score one 8192-sample record ({out['seeds']} networks)",
+              file=sys.stderr)
+        return 0
+    if args.what == "actuators":
+        write_json(args.json, {"benchmark": "one 1 kHz actuator step (us), 4000 steps of a 0.25 Hz heave",
+                               "results": bench_actuators()})
+        return 0
+    return bench_virtual(args)

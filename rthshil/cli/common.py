@@ -1,0 +1,90 @@
+"""What the ``rthshil`` commands share: JSON output, scenario and actuator options."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from ..actuators import ACTUATORS, actuator_kind, actuator_options
+from ..config import ConfigError
+from ..overrides import apply_overrides, parse_assignments
+from ..rsi.cycle import CYCLES_MS, DEFAULT_CYCLE_MS
+from ..scenario import BUILTIN, Scenario, load_scenario
+from ..transfer import MOTION_MODELS
+
+
+def write_json(path: str | None, data: Any) -> None:
+    """``data`` as JSON to ``path``, or to stdout for None or '-'."""
+    text = json.dumps(data, indent=2)
+    if path in (None, "-"):
+        print(text)
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"--json {path}: is a folder, not a file")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(text + "\n")
+
+
+def add_scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="kist-table1",
+                   help=f"built-in ({', '.join(BUILTIN)}) or a scenario TOML file (default kist-table1)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override any scenario field by its dotted name, e.g. --set npc.gd_kg_per_s=400")
+
+
+def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--motion-model", default="independent", choices=MOTION_MODELS,
+                   help="joint-space motion model of the arms")
+
+
+def add_cycle_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cycle-ms", type=float, default=DEFAULT_CYCLE_MS, choices=tuple(CYCLES_MS.values()),
+                   help="the RSI cycle and command period: 4 (#IPO_FAST) or 12 (#IPO)")
+
+
+def check_actuators(text: str) -> list[str]:
+    names = [a.strip() for a in text.split(",") if a.strip()]
+    for name in names:
+        if name not in ACTUATORS:
+            raise ConfigError(f"unknown actuator '{name}' (choose from {', '.join(ACTUATORS)})")
+    return names
+
+
+def options_for(name: str, args: argparse.Namespace) -> dict[str, Any]:
+    """The actuator options the command line sets for ``name``."""
+    return actuator_options(name, getattr(args, "motion_model", None), getattr(args, "wn_hz", None),
+                            getattr(args, "zeta", None))
+
+
+def is_arm(name: str) -> bool:
+    return actuator_kind(name).arm
+
+
+def positive(name: str, value: float | int | None) -> None:
+    if value is not None and not value > 0:
+        raise ConfigError(f"{name} must be positive, got {value}")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    scenario = load_scenario(args.scenario)
+    overrides = parse_assignments(getattr(args, "set", None))
+    if getattr(args, "lp", None) is not None:
+        overrides["ilc.lp"] = args.lp
+    if getattr(args, "fq_cut", None) is not None:
+        overrides["ilc.q"] = "lowpass"
+        overrides["ilc.q_cut_hz"] = args.fq_cut
+    if getattr(args, "q_scalar", None) is not None:
+        overrides["ilc.q"] = "scalar"
+        overrides["ilc.q_scalar"] = args.q_scalar
+    if getattr(args, "kp", None) is not None:
+        overrides["kp"] = args.kp
+    if getattr(args, "no_npc", False):
+        overrides["npc.enabled"] = False
+    if getattr(args, "no_ilc", False):
+        overrides["ilc.enabled"] = False
+    if getattr(args, "integrator", None):
+        overrides["solver.integrator"] = args.integrator
+    return apply_overrides(scenario, overrides) if overrides else scenario

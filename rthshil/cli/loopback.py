@@ -1,0 +1,77 @@
+"""``rthshil loopback``: the fully emulated experiment, server + emulator + sensor in one process."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..actuators import ACTUATORS
+from ..config import ConfigError
+from .common import (add_cycle_arg, add_motion_model_arg, add_scenario_args, is_arm, options_for, positive,
+                     scenario_from_args, write_json)
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("loopback", help="the fully emulated experiment: server + emulator + sensor, real UDP and CAN")
+    add_scenario_args(p)
+    p.add_argument("--actuator", default="kr16", choices=ACTUATORS)
+    add_motion_model_arg(p)
+    p.add_argument("--delay-ms", type=float, default=10.0, help="pre- and post-processing delay, each side")
+    p.add_argument("--trials", type=int, default=20)
+    add_cycle_arg(p)
+    p.add_argument("--settle-s", type=float, default=0.5, help="rest at the start pose before each trial")
+    p.add_argument("--return-s", type=float, default=1.0, help="return to the start pose after each trial")
+    p.add_argument("--can", default="virtual", help="virtual (in one process)")
+    p.add_argument("--record", help="per-cycle CSV record of the server")
+    p.add_argument("--json", help="result file ('-' for stdout)")
+    p.add_argument("--plots", help="folder for the PNG figures")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from ..loopback import LoopbackFault, run_loopback
+    from ..trials import print_progress
+
+    scenario = scenario_from_args(args)
+    positive("--trials", args.trials)
+    if not args.delay_ms >= args.cycle_ms:
+        raise ConfigError(f"--delay-ms must be at least one cycle ({args.cycle_ms:g} ms): the controller uses a "
+                          f"reply at its next cycle, got {args.delay_ms:g}")
+    for name in ("settle_s", "return_s"):
+        if not getattr(args, name) >= 0:
+            raise ConfigError(f"--{name.replace('_', '-')} must be zero or more seconds")
+    opts = options_for(args.actuator, args) if is_arm(args.actuator) else {}
+    if args.can and args.can != "virtual":
+        raise ConfigError("this loopback runs in one process on python-can's virtual bus; for a kernel bus run "
+                          "rthshil serve --task rths --can socketcan:vcan0 and rsi-emulator --can socketcan:vcan0")
+    print(f"rthshil loopback: {scenario.name}, {args.actuator}, tau = {args.delay_ms:g} ms each side, "
+          f"{args.trials} trials, cycle {args.cycle_ms:g} ms (RSI over UDP 127.0.0.1, CAN on the virtual bus)",
+          file=sys.stderr)
+    try:
+        result = asyncio.run(run_loopback(scenario, args.actuator, args.delay_ms, args.trials, opts, args.record,
+                                          args.settle_s, args.return_s, None if args.quiet else print_progress,
+                                          cycle_ms=args.cycle_ms))
+    except LoopbackFault as exc:
+        print(f"rthshil loopback: {exc}", file=sys.stderr)
+        return 1
+    out = result.as_dict()
+    if args.plots:
+        from .. import plots
+
+        d = Path(args.plots)
+        d.mkdir(parents=True, exist_ok=True)
+        c = result.campaign
+        out["plots"] = [str(plots.fig4(c, c.reference, d / "loopback_fig4_interface.png")),
+                        str(plots.fig5b([("loopback", c)], d / "loopback_convergence.png")),
+                        str(plots.tracking_error([("loopback", c)], d / "loopback_tracking_error.png"))]
+    write_json(args.json, out)
+    t = out["trials"]
+    print(f"loopback: {len(t)} trials, e_rms_rel {t[0]['e_rms_rel']:.3e} -> {t[-1]['e_rms_rel']:.3e}, "
+          f"late packets {out['late_packets']}, RSI timeouts {out['rsi_timeouts']}, "
+          f"reply p99 {out['latency'].get('p99_us')} us" + (f"; FAULT {out['fault']}" if out.get("fault") else ""),
+          file=sys.stderr)
+    return 1 if out.get("fault") else 0

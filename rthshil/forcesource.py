@@ -1,0 +1,104 @@
+"""Force sources: what the ``rths`` task needs of a force/torque sensor, and a registry of vendors.
+
+A :class:`ForceSource` delivers time-stamped wrench samples on the PC's monotonic clock and
+answers "the newest valid sample at or before t" without blocking. The server's cell file picks
+the implementation by its ``[sensor] vendor`` key, the way python-can picks a bus by its
+``interface``: a second sensor vendor is one new module and one :func:`register` call.
+
+Shipped: ``ati-netcanoem``, the ATI Net CAN OEM protocol (also SCHUNK FTM/FTC on CAN), driven by
+:class:`ftsensor.FTSensor` on any python-can bus.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol, Sequence
+
+
+class WrenchSample(Protocol):
+    t: float  # PC monotonic time (s) the sample belongs to
+    wrench: Sequence[float]  # Fx Fy Fz (N), Tx Ty Tz (N m)
+
+
+class ForceSource(Protocol):
+    def valid_sample_at(self, t: float) -> WrenchSample | None:
+        """The newest valid sample at or before ``t`` (monotonic s), or None; never blocks."""
+        ...
+
+    async def start(self) -> Any:
+        ...
+
+    async def tare(self, n: int) -> Any:
+        ...
+
+    async def stop(self) -> None:
+        ...
+
+    def summary(self) -> dict:
+        ...
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """What a factory gets: the bus (INTERFACE:CHANNEL), the device's address and its rate."""
+
+    interface: str
+    channel: str
+    base_id: int
+    rate_hz: float
+
+
+Factory = Callable[[SensorSpec], ForceSource]
+VENDORS: dict[str, Factory] = {}
+
+
+def register(vendor: str, factory: Factory) -> None:
+    if vendor in VENDORS:
+        raise ValueError(f"force-sensor vendor '{vendor}' is registered already")
+    VENDORS[vendor] = factory
+
+
+class CanSensor:
+    """A CAN sensor driver that owns its python-can bus (shut down on :meth:`stop`)."""
+
+    def __init__(self, spec: SensorSpec, driver_factory: Callable[..., Any]):
+        import can
+
+        self.bus = can.Bus(interface=spec.interface, channel=spec.channel)
+        self.driver = driver_factory(self.bus, spec.base_id, rate_hz=spec.rate_hz)
+
+    def valid_sample_at(self, t: float):
+        return self.driver.valid_sample_at(t)
+
+    async def start(self) -> Any:
+        return await self.driver.start()
+
+    async def tare(self, n: int) -> Any:
+        return await self.driver.tare(n)
+
+    async def stop(self) -> None:
+        try:
+            await self.driver.stop()
+        finally:
+            self.bus.shutdown()
+
+    def summary(self) -> dict:
+        return self.driver.summary()
+
+
+def _ati_netcanoem(spec: SensorSpec) -> ForceSource:
+    from ftsensor import FTSensor
+
+    return CanSensor(spec, FTSensor)
+
+
+register("ati-netcanoem", _ati_netcanoem)
+
+
+def open_force_source(vendor: str, spec: SensorSpec) -> ForceSource:
+    """The force source of ``vendor`` on ``spec``'s bus (not started)."""
+    try:
+        factory = VENDORS[vendor]
+    except KeyError:
+        raise ValueError(f"unknown force-sensor vendor '{vendor}' (choose from {', '.join(VENDORS)})") from None
+    return factory(spec)

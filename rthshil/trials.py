@@ -1,0 +1,198 @@
+"""The trial driver: settle, trial, return, trial after trial (pure, no clock).
+
+:class:`TrialDriver` runs a campaign of trials of one :class:`~rthshil.hybrid.HybridLoop`,
+one call of :meth:`~TrialDriver.cycle` per command cycle, in the same way for every harness:
+
+* ``settle`` (``settle_cycles``): the command holds the start; the robot comes to rest.
+* ``trial``: one trial of the hybrid loop. Its first cycle takes the measured position as the
+  start pose (``z'meas = z0 + (p - p_start)``, so a robot's absolute pose in any frame works);
+  the later cycles take the force samples of their steps. The trial ends when all cycles have
+  run (Eq. 1 is applied, :meth:`HybridLoop.end_trial`), or is aborted (:meth:`abort_trial`;
+  the numerical model left ``divergence_limit_m``): then it is not learned from.
+* ``return`` (``return_cycles``): the command is ramped back to the start (raised cosine).
+* then the next trial's ``settle``, or ``done``.
+
+A phase of zero cycles passes within the same call, so the virtual experiment, which resets
+its plant between trials, runs trial after trial with no settle or return. The server's
+``rths`` task drives the robot through all three. Each trial's figures are a
+:class:`TrialResult`, the one summary type of the virtual, server and loopback runs.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import asdict, dataclass
+from typing import Literal, Sequence
+
+import numpy as np
+
+from .hybrid import HybridLoop, TrialRecord
+
+Phase = Literal["settle", "trial", "return", "done"]
+PHASE_CODES: dict[str, int] = {"settle": 0, "trial": 1, "return": 2, "done": 3}
+
+
+@dataclass
+class TrialResult:
+    """One trial's figures (SI units)."""
+
+    trial: int
+    e_rms_rel: float
+    e_max_m: float
+    npc_max_force_n: float
+    npc_energy_j: float
+    max_abs_deviation_m: float
+    completed: bool  # every cycle of the trial ran
+    learned: bool  # Eq. 1 was applied from it
+    stable: bool  # completed, finite, no fault
+    e_rms_moving_down_m: float = math.nan
+    e_rms_moving_up_m: float = math.nan
+    invalid_force_samples: int = 0
+    reason: str | None = None  # why the trial was aborted
+    simulated_s: float = 0.0  # integrated time: steps done x dt
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def summarize_trial(trial: int, rec: TrialRecord, z0: float, dt: float, cycles: int, learned: bool,
+                    reason: str | None = None, invalid_force_samples: int = 0) -> TrialResult:
+    """The figures of one trial from its record."""
+    n = rec.cycles_done
+    dev = float(np.max(np.abs(rec.z_cycle[:n] - z0))) if n else math.nan
+    completed = n == cycles
+    stable = reason is None and completed and math.isfinite(dev)
+    down, up = rec.e_rms_by_direction()
+    return TrialResult(trial, rec.e_rms_rel() if n > 2 else math.nan, rec.e_max() if n else math.nan,
+                       rec.npc_max_force(), rec.npc_energy(dt), dev, completed, learned, stable, down, up,
+                       invalid_force_samples, reason, rec.steps_done * dt)
+
+
+class TrialDriver:
+    """Settle, trial and return around a hybrid loop, for ``trials`` trials."""
+
+    def __init__(self, loop: HybridLoop, trials: int, settle_cycles: int = 0, return_cycles: int = 0,
+                 divergence_limit_m: float = math.inf):
+        if trials < 1:
+            raise ValueError(f"a campaign needs at least 1 trial, got {trials}")
+        if settle_cycles < 0 or return_cycles < 0:
+            raise ValueError("settle and return take zero or more cycles")
+        self.loop = loop
+        self.trials = trials
+        self.settle_cycles, self.return_cycles = settle_cycles, return_cycles
+        self.divergence_limit = divergence_limit_m
+        self.z0 = loop.z0
+        self.phase: Phase = "settle"
+        self.trial = 0
+        self.results: list[TrialResult] = []
+        self.first_record: TrialRecord | None = None
+        self.last_record: TrialRecord | None = None
+        self.row: tuple[float, ...] | None = None  # (phase, trial, k, z, zad, z'meas, F', Fd) of the last trial cycle
+        self._in_phase = 0  # cycles spent in the present phase
+        self._p_start = 0.0
+        self._command = loop.z0
+        self._return_from = 0.0
+        self._invalid = 0
+
+    @property
+    def finished(self) -> bool:
+        return self.phase == "done"
+
+    @property
+    def command(self) -> float:
+        """The last command returned (m, interface coordinates)."""
+        return self._command
+
+    @property
+    def wants_forces(self) -> bool:
+        """The next call integrates: it needs the force samples of its steps."""
+        return self.phase == "trial" and self.loop.record.cycles_done > 0
+
+    def count_invalid_forces(self, n: int) -> None:
+        """Force samples of this trial that were stale or invalid (they reach the result)."""
+        self._invalid += n
+
+    def cycle(self, position_m: float, forces: Sequence[float] = (), cycles: int = 1) -> float:
+        """One command cycle: the measured position (m, any frame), the force samples of the
+        steps since the last cycle, the cycles since the last call. Returns the command (m,
+        interface coordinates: ``z0`` is the start)."""
+        self.row = None
+        if self.phase == "settle":
+            if self._in_phase < self.settle_cycles:
+                self._in_phase += cycles
+                return self.z0
+            self._begin_trial(position_m)
+            return self._trial_cycle(position_m, ())
+        if self.phase == "trial":
+            return self._trial_cycle(position_m, forces)
+        if self.phase == "return":
+            self._in_phase += cycles
+            frac = min(1.0, self._in_phase / self.return_cycles) if self.return_cycles else 1.0
+            self._command = self.z0 + self._return_from * (0.5 + 0.5 * math.cos(math.pi * frac))
+            if frac >= 1.0:
+                self._command = self.z0
+                self._next_phase("done" if self.trial >= self.trials else "settle")
+                if self.phase == "settle" and self.settle_cycles == 0:
+                    self._begin_trial(position_m)
+                    return self._trial_cycle(position_m, ())
+            return self._command
+        return self.z0
+
+    def _next_phase(self, phase: Phase) -> None:
+        self.phase = phase
+        self._in_phase = 0
+
+    def _begin_trial(self, position_m: float) -> None:
+        self.trial += 1
+        self._next_phase("trial")
+        self._p_start = position_m
+        self._invalid = 0
+        self.loop.start_trial()
+
+    def _trial_cycle(self, position_m: float, forces: Sequence[float]) -> float:
+        loop = self.loop
+        z_meas = self.z0 + (position_m - self._p_start)
+        zad = loop.cycle(z_meas, forces)
+        k = loop.record.cycles_done - 1
+        _, z, zad_k, zm, f, fd = loop.record.row(k)
+        self.row = (PHASE_CODES["trial"], self.trial, k, z, zad_k, zm, f, fd)
+        self._command = zad
+        if not abs(loop.numerical.z - self.z0) < self.divergence_limit:  # diverged (or NaN)
+            self.abort_trial(f"diverged: the numerical interface left z0 +- {self.divergence_limit:g} m")
+        elif loop.finished:
+            self._close(loop.end_trial(), learned=True, reason=None)
+        return zad
+
+    def abort_trial(self, reason: str) -> None:
+        """End the present trial without learning from it; the command returns to the start."""
+        if self.phase != "trial" or not self.loop.open:
+            return
+        self._close(self.loop.abort_trial(), learned=False, reason=reason)
+
+    def _close(self, rec: TrialRecord, learned: bool, reason: str | None) -> None:
+        loop = self.loop
+        learned = learned and rec.cycles_done == loop.cycles and bool(np.all(np.isfinite(rec.e_track)))
+        self.results.append(summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason,
+                                            self._invalid))
+        self.first_record = self.first_record or rec
+        self.last_record = rec
+        self._return_from = self._command - self.z0
+        self._next_phase("return")
+        if self.return_cycles == 0:
+            self._command = self.z0
+            self._next_phase("done" if self.trial >= self.trials else "settle")
+
+    def stop(self) -> None:
+        """No more trials: a trial running is aborted, the campaign is done after the return."""
+        self.abort_trial("stopped")
+        self.trials = self.trial
+
+
+def print_progress(r: TrialResult, stream=sys.stderr, extra: str = "") -> None:
+    print(
+        f"trial {r.trial:3d}  e_rms_rel {r.e_rms_rel:.3e}  e_max {r.e_max_m:.2e} m  "
+        f"NPC max {r.npc_max_force_n:.3f} N, {r.npc_energy_j:.2e} J" + extra
+        + ("" if r.stable else f"  UNSTABLE{f' ({r.reason})' if r.reason else ''}"),
+        file=stream, flush=True,
+    )
