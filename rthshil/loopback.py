@@ -152,7 +152,7 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
         scenario.name, TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, actuator, actuator_options or {}),
         list(driver.results), driver.last_record, driver.first_record, ref,
         simulated_s=sum(r.simulated_s for r in driver.results),
-        wall_s=time.perf_counter() - t_wall, diverged=any(not r.stable for r in driver.results),
+        wall_s=time.perf_counter() - t_wall, diverged=any(not (r.stable or r.repeated) for r in driver.results),
         fault=task.fault or server.fault)
     return LoopbackResult(campaign, marks.late, marks.p99_us, server_summary, emu_summary, sensor.summary(), cycle_ms)
 

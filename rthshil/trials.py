@@ -51,6 +51,7 @@ class TrialResult:
     invalid_force_samples: int = 0
     reason: str | None = None  # why the trial was aborted
     simulated_s: float = 0.0  # integrated time: steps done x dt
+    repeated: bool = False  # aborted and run again (spoiled by the host, not by the experiment)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -94,6 +95,7 @@ class TrialDriver:
         self._command = loop.z0
         self._return_from = 0.0
         self._invalid = 0
+        self.repeats = 0  # trials aborted and run again
 
     @property
     def finished(self) -> bool:
@@ -108,6 +110,11 @@ class TrialDriver:
     def wants_forces(self) -> bool:
         """The next call integrates: it needs the force samples of its steps."""
         return self.phase == "trial" and self.loop.record.cycles_done > 0
+
+    @property
+    def invalid_force_samples(self) -> int:
+        """Stale or invalid force samples in the present (or last) trial."""
+        return self._invalid
 
     def count_invalid_forces(self, n: int) -> None:
         """Force samples of this trial that were stale or invalid (they reach the result)."""
@@ -164,17 +171,22 @@ class TrialDriver:
             self._close(loop.end_trial(), learned=True, reason=None)
         return zad
 
-    def abort_trial(self, reason: str) -> None:
-        """End the present trial without learning from it; the command returns to the start."""
+    def abort_trial(self, reason: str, repeat: bool = False) -> None:
+        """End the present trial without learning from it; the command returns to the start.
+        With ``repeat`` the trial is run again (it was spoiled by the host, not the experiment)."""
         if self.phase != "trial" or not self.loop.open:
             return
-        self._close(self.loop.abort_trial(), learned=False, reason=reason)
+        self._close(self.loop.abort_trial(), learned=False, reason=reason, repeat=repeat)
 
-    def _close(self, rec: TrialRecord, learned: bool, reason: str | None) -> None:
+    def _close(self, rec: TrialRecord, learned: bool, reason: str | None, repeat: bool = False) -> None:
         loop = self.loop
         learned = learned and rec.cycles_done == loop.cycles and bool(np.all(np.isfinite(rec.e_track)))
-        self.results.append(summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason,
-                                            self._invalid))
+        result = summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, self._invalid)
+        result.repeated = repeat
+        self.results.append(result)
+        if repeat:
+            self.trial -= 1
+            self.repeats += 1
         self.first_record = self.first_record or rec
         self.last_record = rec
         self._return_from = self._command - self.z0

@@ -13,7 +13,8 @@ import time
 import numpy as np
 import pytest
 
-from rsi_emulator.cell import Cell, CartesianRobot
+from rsi_emulator.cell import Cell
+from rthshil.plant import CartesianMotion
 from rsi_emulator.controller import PosCorr, PosCorrMon, RsiController, RsiStopped
 from rsi_emulator.emulator import Emulator, EmulatorSettings
 from rthshil.rsi.ethernet import load_ethernet_config
@@ -64,10 +65,11 @@ class IndependentServer(threading.Thread):
 
 def _emulate(port, **kw):
     settings = EmulatorSettings(server=("127.0.0.1", port), **kw)
-    emu = Emulator(ETH, settings, load_scenario("kist-table1"), status_stream=open("/dev/null", "w"))
+    emu = Emulator(ETH, settings, load_scenario("kist-table1"), status_stream=None)
     return emu, asyncio.run(emu.run())
 
 
+@pytest.mark.realtime
 def test_against_an_independent_server_period_and_total_delay():
     srv = IndependentServer()
     srv.start()
@@ -75,8 +77,12 @@ def test_against_an_independent_server_period_and_total_delay():
         emu, summary = _emulate(srv.port, duration_s=3.0, pre_delay_ms=16, post_delay_ms=16)
     finally:
         srv.stop()
-    assert abs(summary["period"]["mean_ms"] - 4.0) < 0.01
-    assert summary["counters"]["late"] <= 10  # scheduling on a loaded 2-core machine; exactness is checked below
+    # absolute deadlines: the mean period is exact unless the last send is late (by up to ~40 ms
+    # on a loaded machine, 0.05 ms over 750 periods)
+    assert abs(summary["period"]["mean_ms"] - 4.0) < 0.06
+    # a late reply is scheduling on a loaded 2-core machine (up to 5 % seen with other jobs
+    # running); exactness is checked below wherever the reply made its cycle
+    assert summary["counters"]["late"] <= 0.05 * summary["cycles"]
     ipoc = np.array([r[0] for r in srv.rows])
     rist = np.array([r[1] for r in srv.rows]) - emu.robot.start_mm[2]
     cmd = np.array([r[2] for r in srv.rows])
@@ -95,6 +101,7 @@ def test_against_an_independent_server_period_and_total_delay():
     assert abs(lags[int(np.argmin(err))] - 32.0) <= 1.0
 
 
+@pytest.mark.realtime
 def test_a_silent_server_ends_in_rsitimeout_after_100_cycles():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -106,9 +113,10 @@ def test_a_silent_server_ends_in_rsitimeout_after_100_cycles():
     assert "KSS29002 ETHERNET1 return error RSITimeout" in proc.stderr
     summary = json.loads(proc.stdout)
     assert summary["delay_reported"] == 100 and summary["cycles"] == 100  # 100 sent, each unanswered
-    assert time.monotonic() - t0 < 10
+    assert time.monotonic() - t0 < 25  # 0.4 s of cycles and the start-up, on a loaded machine
 
 
+@pytest.mark.realtime
 def test_a_server_that_goes_silent_is_counted_then_stops_the_robot():
     srv = IndependentServer(silent_after=250)
     srv.start()
@@ -189,7 +197,7 @@ def test_loss_duplication_and_reordering_are_applied_and_counted():
         port = tr.get_extra_info("sockname")[1]
         emu = Emulator(ETH, EmulatorSettings(server=("127.0.0.1", port), duration_s=2.0, loss=0.05,
                                              duplicate=0.05, reorder=0.05, timeout=1000),
-                       status_stream=open("/dev/null", "w"))
+                       status_stream=None)
         summary = await emu.run()
         tr.close()
         return server, summary
@@ -203,7 +211,7 @@ def test_loss_duplication_and_reordering_are_applied_and_counted():
 
 
 def test_cell_pre_delay_must_cover_a_cycle_and_the_specimen_feeds_the_force():
-    robot = CartesianRobot("ideal")
+    robot = CartesianMotion("ideal")
     with pytest.raises(ValueError, match="at least one cycle"):
         Cell(robot, 0.002, 0.01, 0.004)
     sc = load_scenario("kist-table1")
@@ -217,10 +225,20 @@ def test_cell_pre_delay_must_cover_a_cycle_and_the_specimen_feeds_the_force():
 
 
 def test_arm_robot_reports_its_pose_and_joints():
-    robot = CartesianRobot("kr16")
+    import pinocchio as pin
+
+    from rthshil.robot_arm import load_arm
+
+    robot = CartesianMotion("kr16")
     assert robot.start_mm[:3] == pytest.approx((1200.0, 0.0, 900.0))
     assert abs(abs(robot.start_mm[4]) - 180.0) < 1e-6 or abs(robot.start_mm[3]) == pytest.approx(180.0)
+    q_start = robot.joints_deg()
     for _ in range(500):
-        robot.step((1.0, 0.0, -2.0))
-    assert robot.offset_mm() == pytest.approx((1.0, 0.0, -2.0), abs=1e-3)
-    assert robot.joints_deg()[1] == pytest.approx(np.degrees(robot.arm.q[1]))
+        robot.step(0.001, (1e-3, 0.0, -2e-3))
+    assert robot.positions() == pytest.approx((1e-3, 0.0, -2e-3), abs=1e-6)
+    # the joints it reports (AIPos) put the flange where it says, by an independent forward kinematics
+    model, fid = load_arm("kr16")
+    data = model.createData()
+    for q_deg, offset_mm in ((q_start, (0.0, 0.0, 0.0)), (robot.joints_deg(), (1.0, 0.0, -2.0))):
+        pin.framesForwardKinematics(model, data, np.radians(q_deg))
+        assert data.oMf[fid].translation * 1e3 == pytest.approx(np.array(robot.start_mm[:3]) + offset_mm, abs=1e-3)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from rthshil.cli import apply_overrides
 from rthshil.hybrid import HybridLoop
+from rthshil.overrides import apply_overrides
 from rthshil.substructure import NumericalSubstructure
 
 
@@ -60,8 +60,9 @@ def test_missed_datagrams_make_the_integrator_catch_up(table1):
 
 
 def test_command_law_with_ilc_and_task_space_p(table1):
-    loop = _loop(table1, kp=0.25)
-    loop.ilc.delta[:] = 1e-3
+    loop = HybridLoop(apply_overrides(table1, {"kp": 0.25}))
+    loop.ilc.delta[:] = 1e-3  # as if learned: a trial uses the dILC it starts with
+    loop.start_trial()
     zm = loop.z0 - 2e-4
     zad = loop.cycle(zm, ())
     assert zad == pytest.approx(loop.z0 + 1e-3 + 0.25 * (loop.z0 - zm))
@@ -69,14 +70,17 @@ def test_command_law_with_ilc_and_task_space_p(table1):
 
 
 def test_commands_are_bounded_and_nan_holds_the_last_command(table1):
-    loop = _loop(table1)
+    loop = HybridLoop(table1)
     loop.ilc.delta[:] = 5.0  # absurd learned offset
+    loop.start_trial()
     assert loop.cycle(loop.z0, ()) == pytest.approx(loop.z0 + 0.1)
-    loop.ilc.delta[:] = 0.0
+    assert loop.record.command_clipped == 1
+    loop = _loop(table1)
     f0 = table1.static_interface_force_n
+    loop.cycle(loop.z0, ())
     good = loop.cycle(loop.z0, [f0] * 4)
     held = loop.cycle(float("nan"), [f0] * 4)
-    assert held == good and loop.record.faults == 1 and loop.record.command_clipped == 2
+    assert held == good and loop.record.faults == 1 and loop.record.command_clipped == 1
 
 
 def test_a_trial_has_n_plus_one_cycles_and_learning_happens_at_its_end(table1):

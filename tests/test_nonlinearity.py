@@ -10,7 +10,8 @@ from scipy import stats
 
 from rthshil.analysis import baselines, frame
 from rthshil.analysis.nonlinearity import MLP, Settings, holdout_mask, lagged, score
-from rthshil.cli import apply_overrides, main
+from rthshil.cli import main
+from rthshil.overrides import apply_overrides
 from rthshil.loopback import run_loopback
 
 

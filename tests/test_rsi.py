@@ -15,7 +15,7 @@ from rthshil.config import ConfigError
 from rthshil.rsi.codec import RobDecoder, Rejected, SenEncoder
 from rthshil.rsi.ethernet import default_config_path, load_ethernet_config
 from rthshil.rsi.server import Limits, RsiServer
-from rthshil.rsi.tasks import HoldTask, SineSettings, SineTask
+from rthshil.rsi.tasks import NO_ROW, HoldTask, SineSettings, SineTask
 
 from .conftest import DATA  # noqa: F401
 
@@ -144,7 +144,7 @@ async def test_paced_at_4ms_the_replies_all_match():
     async with _Running(HoldTask()) as run:
         ok, _ = await asyncio.to_thread(_client, run.port, CONTROLLER, 250, 10, 0.004)
     assert ok == 250
-    assert run.server.latency.percentiles_us()["p50_us"] < 4000
+    assert run.server.latency.percentiles()["p50_us"] < 4000
 
 
 async def test_another_sender_gets_no_reply():
@@ -168,6 +168,9 @@ class _Step:
 
     def on_link_lost(self):
         self.lost = True
+
+    def record_row(self):
+        return NO_ROW
 
     def summary(self):
         return {}
@@ -202,14 +205,31 @@ def test_corrections_are_bounded_in_size_and_step_and_nan_stops():
     assert _z(sent[-1]) == 20.0  # the last bounded value is held, never NaN
 
 
-def test_ipoc_step_is_learned_gaps_are_caught_up_and_stale_ipocs_do_not_advance():
+def test_the_ipoc_step_is_the_configured_cycle_gaps_are_caught_up_and_stale_ipocs_do_not_advance():
     task = _Step([])
     server = RsiServer(ETH, task, freeze_gc=False)
-    _feed(server, [1000, 1001, 1002, 1005, 1005, 1004, 1006])  # step 1, a gap of 3, a repeat, an old one
-    assert server.ipoc_step == 1
+    _feed(server, [1000, 1004, 1008, 1020, 1020, 1016, 1024])  # step 4, a gap of 3, a repeat, an old one
+    assert server.ipoc_step == 4 and server.stream_step == 4
     assert [c for _, _, c in task.calls] == [1, 1, 1, 3, 1]
     assert server.counters.cycles_missed == 2 and server.counters.stale_ipoc == 2
     assert task.calls[-1][1] == pytest.approx(6 * 0.004)  # robot time from IPOC, not the PC clock
+
+
+def test_a_12ms_cycle_counts_robot_time_in_12ms_cycles():
+    task = _Step([])
+    server = RsiServer(ETH, task, cycle_s=0.012, freeze_gc=False)
+    _feed(server, [5000 + 12 * k for k in range(30)])
+    assert server.ipoc_step == 12 and server.fault is None
+    assert [c for _, _, c in task.calls] == [1] * 30
+    assert task.calls[-1][1] == pytest.approx(29 * 0.012)
+
+
+def test_a_robot_on_another_cycle_than_the_configuration_is_stopped():
+    task = _Step([])
+    server = RsiServer(ETH, task, cycle_s=0.004, freeze_gc=False)  # the KRL runs #IPO (12 ms)
+    sent = _feed(server, [5000 + 12 * k for k in range(40)])
+    assert "cycle_ms" in server.fault and server.stop
+    assert "<Stop>1</Stop>" in sent[-1] and "<Stop>0</Stop>" in sent[0]
 
 
 def test_watchdog_tells_the_task_when_datagrams_stop():
@@ -228,45 +248,44 @@ async def test_sine_task_runs_through_the_server():
     assert max(zs) > 3.0 and task.finished
 
 
-def test_a_killed_recorder_leaves_a_readable_file_up_to_its_last_flush(tmp_path):
+def test_a_killed_recorder_leaves_a_readable_file_up_to_its_last_second(tmp_path):
     path = tmp_path / "rec.csv"
     code = f"""
 import os, signal
+import numpy as np
 from rthshil.rsi.recorder import Recorder
 r = Recorder({str(path)!r})
-for i in range(500):
-    r.record(i, i * 0.004, 0.1, 0.1, 0.1, 3.7, 0.0, 50.0, 0)
-r.flush()
-for i in range(500, 700):
-    r.record(i, i * 0.004, 0.1, 0.1, 0.1, 3.7, 0.0, 50.0, 0)
+row = lambda i: (i, i * 0.004, 1, 1, i, 0.1, 0.1, 0.1, 3.7, 0.0, 50.0, 0)
+r.on_rows(np.array([row(i) for i in range(500)]))
+r.on_second({{}})
+r.on_rows(np.array([row(i) for i in range(500, 700)]))  # buffered, not yet synced
 os.kill(os.getpid(), signal.SIGKILL)
 """
     proc = subprocess.run([sys.executable, "-c", code], check=False)
     assert proc.returncode == -9
     data = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert data.shape == (500, 9) and data[-1, 0] == 499
+    assert data.shape == (500, 12) and data[-1, 0] == 499
+
+
+def _bound_port(proc) -> int:
+    """The ephemeral port a ``serve --listen 127.0.0.1:0`` bound, from its first status line."""
+    line = proc.stderr.readline()
+    m = re.search(r"rthshil serve: task \w+ on 127\.0\.0\.1:(\d+)", line)
+    assert m, line
+    return int(m.group(1))
 
 
 def test_serve_cli_runs_the_hold_task(tmp_path):
     out = tmp_path / "serve.json"
-    proc = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", "127.0.0.1:49611",
+    proc = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", "127.0.0.1:0",
                              "--duration", "3", "--json", str(out)], stderr=subprocess.PIPE, text=True)
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.settimeout(0.1)
-    for _ in range(100):  # wait until the server answers (start-up imports take a moment)
-        probe.sendto(MINIMAL.format(ipoc=1).encode(), ("127.0.0.1", 49611))
-        try:
-            probe.recv(4096)
-            break
-        except (socket.timeout, ConnectionRefusedError):
-            continue
-    probe.close()
-    ok, _ = _client(49611, CONTROLLER, 50, 0)
+    port = _bound_port(proc)
+    ok, _ = _client(port, CONTROLLER, 50, 0)
     proc.wait(timeout=10)
     import json
 
     d = json.loads(out.read_text())
-    assert ok == 50 and d["replies"] >= 51 and proc.returncode == 0
+    assert ok == 50 and d["replies"] == 50 and d["ended"] == "duration" and proc.returncode == 0
 
 
 def test_ctrl_c_ends_serve_with_a_summary(tmp_path):
@@ -274,10 +293,9 @@ def test_ctrl_c_ends_serve_with_a_summary(tmp_path):
     import signal
 
     out = tmp_path / "s.json"
-    proc = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", "127.0.0.1:49612",
+    proc = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", "127.0.0.1:0",
                              "--json", str(out)], stderr=subprocess.PIPE, text=True)
-    assert "rthshil serve: task hold" in proc.stderr.readline()
-    time.sleep(0.3)
+    _bound_port(proc)
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=10)
     d = json.loads(out.read_text())

@@ -10,9 +10,11 @@ import can
 import numpy as np
 
 from ftsensor import FTSensor, SimulatedSensor
-from rthshil.cli import apply_overrides
+from rthshil.overrides import apply_overrides
 from rthshil.rsi.ethernet import load_ethernet_config
+from rthshil.record import COL, read_record
 from rthshil.rsi.recorder import Recorder
+from rthshil.rsi.runner import ServerRunner
 from rthshil.rsi.server import RsiServer
 from rthshil.rsi.tasks import ForceChannel, RthsTask
 from rthshil.specimen import Specimen
@@ -61,35 +63,33 @@ async def test_rths_task_runs_trials_over_udp_with_the_can_sensor(table1, tmp_pa
     await sensor.start()
     task = RthsTask(sc, sensor, trials=2, settle_s=0.2, return_s=0.3, force=ForceChannel(component=2))
     rec_path = tmp_path / "run.csv"
-    server = RsiServer(load_ethernet_config(), task, "127.0.0.1", recorder=Recorder(rec_path))
-    loop = asyncio.get_running_loop()
-    transport, _ = await loop.create_datagram_endpoint(lambda: server, local_addr=("127.0.0.1", 0))
-    port = transport.get_extra_info("sockname")[1]
+    server = RsiServer(load_ethernet_config(), task, "127.0.0.1")
+    runner = ServerRunner(server, "127.0.0.1", 0, [Recorder(rec_path)], status_log=False)
+    port = await runner.start()
     stop = threading.Event()
     robot = asyncio.create_task(asyncio.to_thread(_robot, port, sc, wrench, stop))
     try:
-        for _ in range(100):
-            await asyncio.sleep(0.1)
-            if task.finished or task.fault:
-                break
+        summary = await runner.run(duration_s=10.0, stop_when=lambda: task.fault is not None)
     finally:
         stop.set()
         await robot
-        transport.close()
-        server.recorder.close()
-        server.thaw()
+        runner.close()
         await sensor.stop()
         sim.stop()
         bus.shutdown()
         dev.shutdown()
-    assert task.fault is None and task.finished
-    assert [r.completed for r in task.results] == [True, True]
+    assert task.fault is None and task.finished and summary["ended"] == "task finished"
+    assert [(r.completed, r.learned) for r in task.results] == [(True, True), (True, True)]
     e = [r.e_rms_rel for r in task.results]
     assert np.all(np.isfinite(e)) and e[1] < e[0]  # learning acts between the trials
     # the specimen touched the ground: the measured force went negative
-    assert min(task.records[0].force_meas) < -5.0
-    data = np.loadtxt(rec_path, delimiter=",", skiprows=1)
-    assert len(data) > 400 and np.isfinite(data[:, 2]).sum() > 400
+    assert min(task.driver.first_record.force_meas) < -5.0
+    data = read_record(rec_path)
+    trial = data[data[:, COL["phase"]] == 1]
+    cycles = task.loop.cycles
+    assert len(trial) == 2 * cycles and np.all(np.isfinite(trial[:, COL["f_meas_n"]]))
+    assert list(trial[:cycles, COL["k"]]) == list(range(cycles))  # every cycle of trial 1, in order
+    assert summary["record_overruns"] == 0
 
 
 def test_force_age_rule_holds_the_last_force_and_faults_when_it_is_too_old(table1):
@@ -107,13 +107,50 @@ def test_force_age_rule_holds_the_last_force_and_faults_when_it_is_too_old(table
 
     sensor = Sensor()
     sc = table1
-    task = RthsTask(sc, sensor, trials=1, settle_s=0.0, return_s=0.0, force=ForceChannel(fault_after_s=0.05))
+    task = RthsTask(sc, sensor, trials=1, settle_s=0.0, return_s=0.0,
+                    force=ForceChannel(fault_after_s=0.05, max_repeats=0))
     f0 = sc.static_interface_force_n
     sensor.samples.append(SimpleNamespace(t=0.0, wrench=(0, 0, f0, 0, 0, 0)))
     msg = RobMessage(1, "KUKA", {"RIst": (0, 0, 900.0, 0, 0, 0)})
-    task.on_cycle(msg, 0.0, 1, 0.0)  # settle -> trial
-    task.on_cycle(msg, 0.004, 1, 0.004)  # cycle 0
-    task.on_cycle(msg, 0.008, 1, 0.008)  # forces 4..7 ms old: stale, held, no fault
-    assert task.fault is None and task._invalid >= 1
+    task.on_cycle(msg, 0.0, 1, 0.0)  # no settle: trial cycle 0, no forces
+    assert task.phase == "trial" and task.driver.invalid_force_samples == 0
+    task.on_cycle(msg, 0.004, 1, 0.004)  # the sample is 0..3 ms old at the 4 steps: the last one is stale (> 2.5 ms)
+    assert task.driver.invalid_force_samples == 1
+    task.on_cycle(msg, 0.008, 1, 0.008)  # 4..7 ms old: all 4 stale, the force held, no fault yet
+    assert task.fault is None and task.driver.invalid_force_samples == 5
     task.on_cycle(msg, 0.1, 1, 0.1)  # the newest valid force is ~100 ms old
     assert "no valid force" in task.fault
+
+
+def test_a_trial_the_host_spoiled_is_aborted_unlearned_and_run_again(table1):
+    from types import SimpleNamespace
+
+    from rthshil.rsi.codec import RobMessage
+
+    class Sensor:
+        t_last = 0.0
+
+        def valid_sample_at(self, t):
+            return SimpleNamespace(t=min(t, self.t_last), wrench=(0, 0, f0, 0, 0, 0))
+
+    f0 = table1.static_interface_force_n
+    sensor = Sensor()
+    task = RthsTask(table1, sensor, trials=1, settle_s=0.0, return_s=0.02, force=ForceChannel(max_repeats=1))
+    msg = RobMessage(1, "KUKA", {"RIst": (0, 0, 900.0, 0, 0, 0)})
+    t = 0.0
+    for _ in range(10):  # a trial runs with fresh forces
+        sensor.t_last = t
+        task.on_cycle(msg, t, 1, t)
+        t += 0.004
+    task.on_cycle(msg, t + 0.1, 1, t + 0.1)  # the host stalled: no sample for 100 ms
+    assert task.fault is None and task.phase == "return"
+    r = task.results[-1]
+    assert (r.trial, r.learned, r.repeated) == (1, False, True) and "no valid force" in r.reason
+    assert not task.loop.ilc.delta.any()  # nothing learned from it
+    for _ in range(10):  # back at the start: trial 1 again
+        t += 0.004
+        sensor.t_last = t
+        task.on_cycle(msg, t, 1, t)
+    assert task.phase == "trial" and task.driver.trial == 1
+    task.on_cycle(msg, t + 0.1, 1, t + 0.1)  # spoiled again: past max_repeats it is a fault
+    assert "no valid force" in task.fault and task.driver.trials == 1

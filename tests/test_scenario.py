@@ -1,6 +1,6 @@
 import pytest
 
-from rthshil.cli import apply_overrides, dump_toml
+from rthshil.overrides import apply_overrides, dump_toml
 from rthshil.config import ConfigError, to_mapping
 from rthshil.scenario import load_scenario
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rthshil.cli import apply_overrides
+from rthshil.overrides import apply_overrides
 from rthshil.scenario import load_scenario
 from rthshil.virtual import TransferSettings, VirtualExperiment
 

@@ -68,8 +68,9 @@ def run(args: argparse.Namespace) -> int:
                                      if args.task == "rths" else None)
             server = RsiServer(eth, task, robot, cfg.limits, cycle_s, srv.watchdog_ms * 1e-3, srv.message)
             runner = ServerRunner(server, host, port, [Recorder(record)] if record else [])
-            print(f"rthshil serve: task {args.task} on {host}:{port}, robot {robot}, cycle {srv.cycle_ms:g} ms, "
-                  f"SENTYPE {eth.sentype}, Ethernet config {eth.path}", file=sys.stderr)
+            bound = await runner.start()
+            print(f"rthshil serve: task {args.task} on {host}:{bound}, robot {robot}, cycle {srv.cycle_ms:g} ms, "
+                  f"SENTYPE {eth.sentype}, Ethernet config {eth.path}", file=sys.stderr, flush=True)
             summary = await runner.run(args.duration, handle_signals=True)
             summary["interrupted"] = summary["ended"] == "interrupted"
             summary["record"] = record

@@ -28,6 +28,7 @@ import asyncio
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 from ..record import FLAG_CLIPPED, FLAG_GAP, FLAG_STALE, FLAG_STOP, RowRing
 from ..stats import Histogram
@@ -71,9 +72,11 @@ class Counters:
 class RsiServer(asyncio.DatagramProtocol):
     def __init__(self, config: EthernetConfig, task: Task, robot_host: str | None = "127.0.0.1",
                  limits: Limits = Limits(), cycle_s: float = DEFAULT_CYCLE_S, watchdog_s: float = 0.1,
-                 message: str = "rthshil", freeze_gc: bool = True, ring_capacity: int = 8192):
+                 message: str = "rthshil", freeze_gc: bool = True, ring_capacity: int = 8192,
+                 clock_ns: Callable[[], int] = time.monotonic_ns):
         self.config = config
         self.task = task
+        self.clock_ns = clock_ns  # arrival and reply times (monotonic ns); a test may inject its own
         self.robot_host = robot_host
         self.limits = limits
         self.cycle_s = cycle_s
@@ -122,7 +125,7 @@ class RsiServer(asyncio.DatagramProtocol):
         self.counters.rejected["socket_error"] = self.counters.rejected.get("socket_error", 0) + 1
 
     def datagram_received(self, data: bytes, addr) -> None:  # the hot path
-        t_ns = time.monotonic_ns()
+        t_ns = self.clock_ns()
         c = self.counters
         c.datagrams += 1
         if self.robot_host is not None and addr[0] != self.robot_host:
@@ -198,7 +201,7 @@ class RsiServer(asyncio.DatagramProtocol):
         reply = self.encoder.encode(ipoc, values)
         self.transport.sendto(reply, addr)  # type: ignore[union-attr]
         c.replies += 1
-        lat = time.monotonic_ns() - t_ns
+        lat = self.clock_ns() - t_ns
         self.latency.add(lat // 1000)
         self.ring.put((ipoc, self.robot_time, *self.task.record_row(), lat * 1e-3, flags))
 

@@ -141,8 +141,11 @@ class ForceChannel:
     free and set ``offset_n`` to its weight (m_exp g), or tare with nothing attached.
 
     Each 1 kHz step takes the newest valid sample at or before its instant. One older than
-    ``stale_after_s`` is counted as stale; when the newest valid force is older than
-    ``fault_after_s`` the task faults and the robot is stopped.
+    ``stale_after_s`` is counted as stale (the last force is held). When the newest valid force
+    is older than ``fault_after_s`` the trial is spoiled: it is aborted (never learned from),
+    the robot returns to the start and the trial is run again, up to ``max_repeats`` times in a
+    campaign (a host that was busy for a moment); one more, and the task faults and the robot is
+    stopped (a dead or failing sensor).
     """
 
     component: int = 2
@@ -150,6 +153,15 @@ class ForceChannel:
     offset_n: float = 0.0
     stale_after_s: float = 0.0025
     fault_after_s: float = 0.05
+    max_repeats: int = 3
+
+    def __post_init__(self) -> None:
+        if self.component not in range(6):
+            raise ValueError(f"force.component must be 0..5 (Fx Fy Fz Tx Ty Tz), got {self.component}")
+        if not 0 < self.stale_after_s <= self.fault_after_s:
+            raise ValueError("force.stale_after_s must be positive and at most force.fault_after_s")
+        if self.max_repeats < 0:
+            raise ValueError(f"force.max_repeats must be zero or more, got {self.max_repeats}")
 
 
 class RthsTask:
@@ -177,6 +189,19 @@ class RthsTask:
         self._last_f = self.scenario.static_interface_force_n
         self._forces: list[float] = []
         self._row: tuple[float, ...] = NO_ROW
+        self._spoiled: str | None = None
+
+    def _spoil(self, reason: str) -> None:
+        """Abort the trial the host spoiled and run it again; past ``max_repeats``, a fault."""
+        self._spoiled = None
+        driver = self.driver
+        if driver.repeats >= self.force.max_repeats:
+            self.fault = f"{reason} (trial {driver.trial}; {driver.repeats} trials repeated already)"
+            driver.abort_trial(reason)
+            driver.stop()
+        else:
+            log.warning("trial %d spoiled: %s; aborted, not learned from, run again", driver.trial, reason)
+            driver.abort_trial(reason, repeat=True)
 
     @property
     def phase(self) -> str:
@@ -197,6 +222,10 @@ class RthsTask:
             self.fault = "the robot sends no RIst: the rths task needs the actual pose"
             return self._z_only((driver.command - self.z0) * 1e3)
         forces = self._force_samples(cycles, t_arrival) if driver.wants_forces else ()
+        if self._spoiled is not None:
+            self._spoil(self._spoiled)
+            self._row = (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
+            return self._z_only((driver.command - self.z0) * 1e3)
         zad = driver.cycle(pose[2] * 1e-3, forces, cycles)
         row = driver.row
         self._row = row if row is not None else (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
@@ -223,8 +252,8 @@ class RthsTask:
             age = t_i - s.t if s is not None else math.inf
             if age > fc.stale_after_s:
                 invalid += 1
-                if age > fc.fault_after_s and not self.fault:
-                    self.fault = f"force sensor: no valid force for {age * 1e3:.0f} ms"
+                if age > fc.fault_after_s and self._spoiled is None:
+                    self._spoiled = f"force sensor: no valid force for {age * 1e3:.0f} ms"
             if s is not None:
                 self._last_f = fc.sign * s.wrench[fc.component] + fc.offset_n
             forces.append(self._last_f)
