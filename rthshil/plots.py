@@ -7,6 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .config import ConfigError
 from .reference import ReferenceSolution
 from .virtual import CampaignResult
 
@@ -18,7 +19,7 @@ def _pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as exc:  # pragma: no cover - depends on the install
-        raise SystemExit("plots need matplotlib: pip install 'rthshil[plot]'") from exc
+        raise ConfigError("--plots needs matplotlib: pip install 'rthshil[plot]'") from exc
     return plt
 
 

@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from rthshil.cli import main
 
@@ -20,6 +21,7 @@ def test_reference_cli_writes_the_csv_columns(tmp_path):
 
 
 def test_virtual_cli_json_fields_and_plots(tmp_path):
+    pytest.importorskip("matplotlib", reason="the figures need the plot extra (matplotlib)")
     out = tmp_path / "v.json"
     plots = tmp_path / "plots"
     rc = main(["virtual", "--trials", "2", "--delay-ms", "10", "--quiet", "--json", str(out), "--plots", str(plots)])

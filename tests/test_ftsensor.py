@@ -192,7 +192,8 @@ def test_probe_with_a_simulated_sensor_reports_its_figures(tmp_path):
                           "--seconds", "1", "--tare", "20", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
     assert d["identity"]["serial"] == "FT33030S"
-    assert d["samples"] > 100 and d["rate_hz"] == pytest.approx(d["samples"] / d["seconds"])
+    # polled on an absolute 1 kHz schedule: never faster (a late wake-up is caught up, not doubled)
+    assert d["samples"] > 100 and 0 < d["rate_hz"] <= 1000.0 * 1.02
     # no faults injected: the only invalid samples are timeouts (lost also counts the tare's)
     assert d["counters"]["saturated"] == d["counters"]["status_errors"] == d["counters"]["stuck_gauge"] == 0
     assert d["invalid_samples"] <= d["lost"]

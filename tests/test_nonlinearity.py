@@ -65,7 +65,9 @@ def test_a_linear_ar_process_scores_low_and_a_nonlinear_one_high_reproducibly():
     assert a.grad_std < 0.5 * b.grad_std
     assert score(lin, settings=s).grad_std == a.grad_std  # reproducible for a given seed
     first = a.per_input[0]
-    assert first["mean"] == pytest.approx(1.2 * lin.std() / lin.std(), abs=0.1)  # the AR coefficient
+    # input and output are the same standardised series, so the mean gradient with respect to the
+    # first lag is the AR coefficient itself
+    assert first["mean"] == pytest.approx(1.2, abs=0.1)
 
 
 def test_a_target_the_model_cannot_explain_is_flagged(tmp_path, capsys):

@@ -119,6 +119,7 @@ def test_pd_kr16_in_the_loop_errs_more_moving_up(table1):
 
 
 def test_cli_compares_actuators_and_writes_fig6(tmp_path):
+    pytest.importorskip("matplotlib", reason="the figures need the plot extra (matplotlib)")
     out, plots = tmp_path / "f6.json", tmp_path / "plots"
     assert main(["virtual", "--actuator", "stewart,ideal", "--trials", "1", "--quiet",
                  "--json", str(out), "--plots", str(plots)]) == 0

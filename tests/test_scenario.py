@@ -2,7 +2,8 @@ import pytest
 
 from rthshil.overrides import apply_overrides, dump_toml
 from rthshil.config import ConfigError, to_mapping
-from rthshil.scenario import load_scenario
+from rthshil.scenario import at_command_period, load_scenario
+from rthshil.substructure import base_motion
 
 from .conftest import DATA
 
@@ -23,9 +24,20 @@ def test_initial_state_is_the_static_equilibrium_of_the_spec(table1):
     g, s, n = 9.81, table1.specimen, table1.numerical
     z0 = 0.013 + 0.1 + s.mass_kg * g / s.stiffness_n_per_m
     assert table1.z0 == pytest.approx(z0, abs=1e-15)
-    assert table1.zex0 == pytest.approx(z0 + 0.2 + (n.mass_kg + s.mass_kg) * g / n.stiffness_n_per_m, abs=1e-12)
-    zex, zexdot = table1.base_motion(2.0)
-    assert zex == pytest.approx(table1.zex0 - 0.02) and zexdot == pytest.approx(0.0, abs=1e-15)
+    base = base_motion(table1)
+    assert base.zex0 == pytest.approx(z0 + 0.2 + (n.mass_kg + s.mass_kg) * g / n.stiffness_n_per_m, abs=1e-12)
+    zex, zexdot = base(2.0)
+    assert zex == pytest.approx(base.zex0 - 0.02) and zexdot == pytest.approx(0.0, abs=1e-15)
+
+
+def test_the_command_period_follows_the_robot_cycle(table1):
+    sc12 = at_command_period(table1, 0.012)
+    assert sc12.solver.command_every == 12 and sc12.solver.dt_s == table1.solver.dt_s
+    # 4 s is 333.3 cycles of 12 ms: the trial runs on to the next whole cycle
+    assert (sc12.trial_cycles, sc12.trial_steps, sc12.trial_duration_s) == (334, 4008, pytest.approx(4.008))
+    assert at_command_period(table1, 0.004) is table1
+    with pytest.raises(ConfigError, match="not a whole number"):
+        at_command_period(table1, 0.0045)
 
 
 def test_scenario_round_trips_through_toml(tmp_path, table1):

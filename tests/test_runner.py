@@ -1,0 +1,97 @@
+"""rthshil.rsi.runner: the one server life cycle, and listeners on the housekeeping side."""
+
+import asyncio
+import gc
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from rthshil.record import COL
+from rthshil.rsi.ethernet import load_ethernet_config
+from rthshil.rsi.listener import Listener
+from rthshil.rsi.runner import ServerRunner
+from rthshil.rsi.server import RsiServer
+from rthshil.rsi.tasks import HoldTask
+
+ETH = load_ethernet_config()
+MSG = '<Rob Type="KUKA"><RIst X="0" Y="0" Z="900.0" A="0" B="0" C="0"/><IPOC>{ipoc}</IPOC></Rob>'
+
+
+def _robot(port, n, stop):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(0.5)
+    for k in range(n):
+        if stop.is_set():
+            break
+        s.sendto(MSG.format(ipoc=1000 + 4 * k).encode(), ("127.0.0.1", port))
+        try:
+            s.recv(4096)
+        except socket.timeout:
+            pass
+        time.sleep(0.001)  # at least 0.3 s in all: the runner's once-a-"second" status (0.2 s here) runs
+    s.close()
+
+
+class Collect(Listener):
+    def __init__(self):
+        self.rows, self.seconds, self.stopped = [], 0, False
+
+    def on_rows(self, rows):
+        self.rows.append(rows)
+
+    def on_second(self, status):
+        self.seconds += 1
+
+    def stop(self):
+        self.stopped = True
+
+
+class Broken(Listener):
+    stopped = False
+
+    def on_rows(self, rows):
+        raise RuntimeError("disk full")
+
+    def stop(self):
+        self.stopped = True
+
+
+async def test_listeners_get_every_row_a_broken_one_is_detached_and_gc_is_thawed():
+    collect, broken = Collect(), Broken()
+    runner = ServerRunner(RsiServer(ETH, HoldTask(), "127.0.0.1"), listeners=[collect, broken], status_log=False,
+                          status_every_s=0.2)
+    port = await runner.start()
+    assert not gc.isenabled()  # frozen before the first datagram
+    stop = threading.Event()
+    robot = asyncio.create_task(asyncio.to_thread(_robot, port, 300, stop))
+    summary = await runner.run(stop_when=lambda: robot.done())
+    assert gc.isenabled()
+    rows = np.vstack(collect.rows)
+    assert len(rows) == summary["replies"] == 300 and list(rows[:, COL["ipoc"]]) == [1000 + 4 * k for k in range(300)]
+    assert collect.stopped and broken.stopped and summary["listener_errors"] == 1
+    assert summary["ended"] == "stop condition" and collect.seconds >= 1
+
+
+async def test_an_error_in_the_run_still_closes_thaws_and_stops_the_listeners():
+    collect = Collect()
+    runner = ServerRunner(RsiServer(ETH, HoldTask(), "127.0.0.1"), listeners=[collect], status_log=False)
+    await runner.start()
+
+    def explode():
+        raise RuntimeError("boom")
+
+    with pytest.raises(RuntimeError, match="boom"):
+        await runner.run(stop_when=explode)
+    assert gc.isenabled() and collect.stopped and runner.transport.is_closing()
+
+
+async def test_interrupt_ends_the_run_with_a_summary():
+    runner = ServerRunner(RsiServer(ETH, HoldTask(), "127.0.0.1"), status_log=False)
+    await runner.start()
+    asyncio.get_running_loop().call_later(0.2, runner.interrupt)
+    summary = await runner.run(duration_s=30)
+    assert summary["ended"] == "interrupted" and gc.isenabled()
