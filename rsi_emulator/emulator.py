@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 from rthshil.plant import CartesianMotion
 from rthshil.rsi.codec import Rejected, RobEncoder, SenDecoder
+from rthshil.rsi.cycle import DEFAULT_CYCLE_MS, check_cycle_ms
 from rthshil.rsi.ethernet import EthernetConfig
 from rthshil.scenario import Scenario
 from rthshil.stats import Histogram
@@ -48,7 +49,7 @@ class EmulatorSettings:
     loss: float = 0.0
     duplicate: float = 0.0
     reorder: float = 0.0
-    cycle_ms: float = 4.0
+    cycle_ms: float = DEFAULT_CYCLE_MS
     ipoc_step: int | None = None  # IPOC advance per datagram; None: the cycle in ms (4 or 12), as a KR C4
     ipoc_start: int = 115_859_599
     timeout: int = 100
@@ -66,8 +67,7 @@ class Emulator(asyncio.DatagramProtocol):
     def __init__(self, config: EthernetConfig, settings: EmulatorSettings, scenario: Scenario | None = None,
                  status_stream=sys.stderr):  # None: no status lines
         s = settings
-        if s.cycle_ms not in (4.0, 12.0):
-            raise ValueError("the RSI cycle is 4 ms (#IPO_FAST) or 12 ms (#IPO)")
+        check_cycle_ms(s.cycle_ms, "cycle_ms")
         for name in ("loss", "duplicate", "reorder"):
             if not 0.0 <= getattr(s, name) < 1.0:
                 raise ValueError(f"{name} is a probability in [0, 1)")

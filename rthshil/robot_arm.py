@@ -50,6 +50,7 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 
+from .scenario import DEFAULT_COMMAND_PERIOD_S
 from .transfer import MOTION_MODELS, InterfaceMotion, LimitViolation, servo_coefficients
 
 log = logging.getLogger("rthshil.robot")
@@ -118,7 +119,7 @@ class ArmActuator(InterfaceMotion):
 
     def __init__(self, name: str, dt: float, motion_model: str = "independent",
                  natural_frequency_hz: float = 10.0, damping_ratio: float = 1.0,
-                 kp: float = 100.0, kd: float = 10.0, command_period_s: float = 0.004):
+                 kp: float = 100.0, kd: float = 10.0, command_period_s: float = DEFAULT_COMMAND_PERIOD_S):
         if motion_model not in MOTION_MODELS:
             raise ValueError(f"unknown motion model '{motion_model}' (choose from {', '.join(MOTION_MODELS)})")
         self.name = name

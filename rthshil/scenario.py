@@ -31,6 +31,12 @@ from .config import ConfigError, from_mapping, load_toml
 
 IntegratorName = Literal["ode3", "rk4", "ode8", "exact"]
 
+# The paper's command period: the 4 ms RSI cycle (#IPO_FAST) over 1 ms integrator steps. Every
+# harness derives its period from the robot's cycle (rthshil.rsi.cycle, at_command_period).
+DEFAULT_DT_S = 0.001
+DEFAULT_COMMAND_EVERY = 4
+DEFAULT_COMMAND_PERIOD_S = DEFAULT_DT_S * DEFAULT_COMMAND_EVERY
+
 
 @dataclass(frozen=True)
 class Excitation:
@@ -142,8 +148,8 @@ class SolverSettings:
     """Fixed-step integration of the numerical substructure and the command rate."""
 
     integrator: IntegratorName = "ode3"
-    dt_s: float = 0.001
-    command_every: int = 4
+    dt_s: float = DEFAULT_DT_S
+    command_every: int = DEFAULT_COMMAND_EVERY
     specimen_substeps: int = 8
 
     @property

@@ -52,6 +52,8 @@ class TrialResult:
     reason: str | None = None  # why the trial was aborted
     simulated_s: float = 0.0  # integrated time: steps done x dt
     repeated: bool = False  # aborted and run again (spoiled by the host, not by the experiment)
+    commands_clipped: int = 0  # commands zad bounded to z0 +- the command limit
+    nonfinite_measurements: int = 0  # z'meas that were NaN: the last command was held
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -67,7 +69,8 @@ def summarize_trial(trial: int, rec: TrialRecord, z0: float, dt: float, cycles: 
     down, up = rec.e_rms_by_direction()
     return TrialResult(trial, rec.e_rms_rel() if n > 2 else math.nan, rec.e_max() if n else math.nan,
                        rec.npc_max_force(), rec.npc_energy(dt), dev, completed, learned, stable, down, up,
-                       invalid_force_samples, reason, rec.steps_done * dt)
+                       invalid_force_samples, reason, rec.steps_done * dt, commands_clipped=rec.command_clipped,
+                       nonfinite_measurements=rec.faults)
 
 
 class TrialDriver:

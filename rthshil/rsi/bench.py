@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from ..stats import percentiles
-from .cycle import DEFAULT_CYCLE_S
+from .cycle import DEFAULT_CYCLE_S, ipoc_step_of
 
 C_ECHO = r"""
 #include <arpa/inet.h>
@@ -97,7 +97,7 @@ def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S) -> dict:
             if i % 10 == 9:
                 sock.sendto(GARBAGE[garbage % len(GARBAGE)], ("127.0.0.1", server_port))
                 garbage += 1
-            ipoc += 4
+            ipoc += ipoc_step_of(cycle_s)
             data = ROB.format(ipoc=ipoc, z=900.0).encode()
             t0 = time.perf_counter_ns()
             sock.sendto(data, ("127.0.0.1", server_port))

@@ -10,10 +10,12 @@ cell's ``[server] cycle_ms``, or ``--cycle-ms``); ``rthshil doctor`` checks it a
 from __future__ import annotations
 
 from ..config import ConfigError
+from ..scenario import DEFAULT_COMMAND_PERIOD_S
 
 CYCLES_MS: dict[str, float] = {"IPO_FAST": 4.0, "IPO": 12.0}  # RSI_ON's cycle argument -> ms
 DEFAULT_CYCLE_MS = CYCLES_MS["IPO_FAST"]
 DEFAULT_CYCLE_S = DEFAULT_CYCLE_MS * 1e-3
+assert DEFAULT_CYCLE_S == DEFAULT_COMMAND_PERIOD_S  # the scenarios' default period is the default cycle
 
 
 def check_cycle_ms(cycle_ms: float, what: str = "cycle_ms") -> float:
