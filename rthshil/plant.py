@@ -194,6 +194,9 @@ class Plant:
         self.specimen = specimen
         self.pre = [TransportDelay(pre_delay_s, capacity) for _ in range(motion.axes)]
         self.post = [TransportDelay(post_delay_s, capacity) for _ in range(motion.axes)]
+        # one vertical axis (the virtual experiment): the same arithmetic without the per-axis
+        # lists, a third of the cost of a 1 kHz step of the cheap actuators
+        self._vertical = (motion.actuator, self.pre[0], self.post[0]) if isinstance(motion, VerticalMotion) else None
         self.reset()
 
     @property
@@ -228,7 +231,16 @@ class Plant:
         """Advance 1 ms; returns the specimen's force at the new time (N)."""
         self.k += 1
         t = self.k * self.dt
-        motion, dt = self.motion, self.dt
+        dt = self.dt
+        if self._vertical is not None:
+            act, pre, post = self._vertical
+            act.step(dt, pre.value(t))
+            z = act.position
+            f = self.specimen.step(dt, z, act.velocity) if self.specimen is not None else 0.0
+            post.push(t, z)
+            self.t = t
+            return f
+        motion = self.motion
         motion.step(dt, [d.value(t) for d in self.pre])
         f = 0.0
         if self.specimen is not None:
