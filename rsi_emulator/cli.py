@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="kist-table1", help="the specimen's scenario")
     p.add_argument("--can", help="INTERFACE:CHANNEL for the simulated force sensor, e.g. virtual:rths, socketcan:vcan0")
     p.add_argument("--sensor-base-id", type=lambda s: int(s, 0), default=0x20)
+    p.add_argument("--stall-ms", type=float, default=0.0, help="stall the controller this long every --stall-every-s")
+    p.add_argument("--stall-every-s", type=float, default=1.0)
     p.add_argument("--precise", action="store_true",
                    help="spin the last 1.5 ms before each deadline: sub-0.1 ms period jitter for some CPU")
     p.add_argument("--json", help="summary file (default: stdout)")
@@ -59,7 +61,8 @@ async def _run(args: argparse.Namespace) -> dict:
         pre_delay_ms=args.pre_delay_ms, post_delay_ms=args.post_delay_ms, jitter_ms=args.jitter_ms,
         loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, cycle_ms=args.cycle_ms,
         ipoc_step=args.ipoc_step, timeout=args.timeout, timeout_mode=args.timeout_mode,
-        correction=args.correction, duration_s=args.duration, precise_timing=args.precise)
+        correction=args.correction, duration_s=args.duration, precise_timing=args.precise,
+        stall_ms=args.stall_ms, stall_every_s=args.stall_every_s)
     emu = Emulator(cfg, settings, load_scenario(args.scenario))
     sensor = bus = None
     if args.can:

@@ -61,6 +61,8 @@ class EmulatorSettings:
     seed: int = 1
     status_every_s: float = 1.0
     precise_timing: bool = False  # spin the last 1.5 ms to each deadline (asyncio sleeps wake up to 1 ms late)
+    stall_ms: float = 0.0  # every stall_every_s the controller stalls this long (then catches up its deadlines)
+    stall_every_s: float = 1.0
 
 
 class Emulator(asyncio.DatagramProtocol):
@@ -71,6 +73,11 @@ class Emulator(asyncio.DatagramProtocol):
         for name in ("loss", "duplicate", "reorder"):
             if not 0.0 <= getattr(s, name) < 1.0:
                 raise ValueError(f"{name} is a probability in [0, 1)")
+        for name in ("pre_delay_ms", "post_delay_ms", "jitter_ms", "stall_ms"):
+            if not getattr(s, name) >= 0.0:
+                raise ValueError(f"{name} must be zero or more, got {getattr(s, name)}")
+        if not s.stall_every_s > 0 or s.timeout < 1:
+            raise ValueError("stall_every_s must be positive and timeout at least 1 cycle")
         self.config = config
         self.s = s
         self.cycle = s.cycle_ms * 1e-3
@@ -95,6 +102,7 @@ class Emulator(asyncio.DatagramProtocol):
         self.cycles_sent = 0
         self._t_first_send = self._t_last_send = None
         self.max_period_s = 0.0
+        self.max_applied_step_mm = 0.0  # the largest change of the correction in force in one cycle
         self.stop_reason: str | None = None
         self.exit_code = 0
         self.stop_requested = False  # set from outside: RSI_OFF at the next cycle
@@ -172,6 +180,7 @@ class Emulator(asyncio.DatagramProtocol):
         ipoc = s.ipoc_start
         correction: tuple[float, ...] = (0.0,) * 6
         last_status = dict(sent=0, late=0)
+        next_stall = s.stall_every_s
         try:
             self._send(self.build(ipoc, 0.0, correction))
             self._sent_at(time.monotonic())
@@ -195,7 +204,14 @@ class Emulator(asyncio.DatagramProtocol):
                     self.counters["late"] += 1
                 else:
                     self.counters["matched"] += 1
+                prev = correction
                 correction = self.controller.end_cycle(reply)
+                step = max(abs(correction[0] - prev[0]), abs(correction[1] - prev[1]), abs(correction[2] - prev[2]))
+                if step > self.max_applied_step_mm:
+                    self.max_applied_step_mm = step
+                if s.stall_ms > 0 and t >= next_stall:
+                    next_stall += s.stall_every_s
+                    time.sleep(s.stall_ms * 1e-3)  # the whole controller process stalls, deadlines run on
                 # 2. the cell: this correction is in force from the datagram it answers
                 self.cell.push_correction(t - self.cycle, correction[:3])
                 self.cell.advance_to(t + self.cycle)
@@ -248,7 +264,7 @@ class Emulator(asyncio.DatagramProtocol):
                       "max_ms": self.max_period_s * 1e3}
         return {"stop": self.stop_reason, "exit_code": self.exit_code, "cycles": self.cycles_sent,
                 "delay_reported": self.controller.late_total, "counters": dict(self.counters),
-                "period": period, "correction_mode": self.s.correction, "actuator": self.s.actuator,
+                "period": period, "max_applied_step_mm": self.max_applied_step_mm, "correction_mode": self.s.correction, "actuator": self.s.actuator,
                 "pre_delay_ms": self.s.pre_delay_ms, "post_delay_ms": self.s.post_delay_ms,
                 "message": self.controller.message}
 

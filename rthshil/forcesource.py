@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Protocol, Sequence
 
+from .config import ConfigError
+
 
 class WrenchSample(Protocol):
     t: float  # PC monotonic time (s) the sample belongs to
@@ -49,6 +51,10 @@ class SensorSpec:
 
 
 Factory = Callable[[SensorSpec], ForceSource]
+
+
+class SensorUnavailable(ConfigError):
+    """The sensor's bus or the sensor itself is not there (said in one line, exit code 2)."""
 VENDORS: dict[str, Factory] = {}
 
 
@@ -64,17 +70,31 @@ class CanSensor:
     def __init__(self, spec: SensorSpec, driver_factory: Callable[..., Any]):
         import can
 
-        self.bus = can.Bus(interface=spec.interface, channel=spec.channel)
+        self.spec = spec
+        try:
+            self.bus = can.Bus(interface=spec.interface, channel=spec.channel)
+        except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
+            raise SensorUnavailable(f"no CAN bus {spec.interface}:{spec.channel} ({exc}): check [sensor] "
+                                    "interface and channel, or --can") from None
         self.driver = driver_factory(self.bus, spec.base_id, rate_hz=spec.rate_hz)
 
     def valid_sample_at(self, t: float):
         return self.driver.valid_sample_at(t)
 
     async def start(self) -> Any:
-        return await self.driver.start()
+        try:
+            return await self.driver.start()
+        except (TimeoutError, OSError) as exc:
+            s = self.spec
+            raise SensorUnavailable(f"no force sensor answers at base ID 0x{s.base_id:02X} on {s.interface}:"
+                                    f"{s.channel} ({exc or type(exc).__name__}): is it powered and wired? check "
+                                    "[sensor] base_id") from None
 
     async def tare(self, n: int) -> Any:
-        return await self.driver.tare(n)
+        try:
+            return await self.driver.tare(n)
+        except (TimeoutError, OSError) as exc:
+            raise SensorUnavailable(f"the force sensor stopped answering during the tare ({exc})") from None
 
     async def stop(self) -> None:
         try:

@@ -212,9 +212,15 @@ class HybridLoop:
         rec = self.record
         self._open = False
         self.trial += 1
-        if rec.cycles_done == self.cycles and np.all(np.isfinite(rec.e_track)):
+        if self.learnable(rec):
             self.ilc.update(rec.e_track)
         return rec
+
+    def learnable(self, rec: TrialRecord) -> bool:
+        """A trial Eq. 1 may learn from: complete, every tracking error finite and within the
+        command bound (a 1e305 m error is finite, and still no measurement of a robot)."""
+        e = rec.e_track
+        return rec.cycles_done == self.cycles and bool(np.all(np.abs(e) <= self.command_limit))
 
     def abort_trial(self) -> TrialRecord:
         """Close the trial without learning from it (link lost, diverged, spoiled by the host)."""

@@ -24,6 +24,7 @@ import itertools
 import sys
 import time
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import can
 import numpy as np
@@ -101,10 +102,18 @@ class TrialMarks(Listener):
                 self.progress(r, extra=f"  late {self.late[-1]}  reply p99 {self.p99_us[-1]:.0f} us")
 
 
+# The loopback runs on a laptop, not a real-time host: the force-age rule is sized to what such a
+# host shows (README, "A main job that survives a loaded laptop"): a sample 100 ms old spoils the
+# trial, which is aborted and run again, up to a fifth of the campaign's trials (at least 3).
+LOOPBACK_FORCE_FAULT_S = 0.1
+
+
 async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: float = 10.0, trials: int = 20,
                        actuator_options: dict | None = None, record: str | None = None, settle_s: float = 0.5,
                        return_s: float = 1.0, progress=None, timeout: int = 100,
-                       cycle_ms: float = DEFAULT_CYCLE_MS) -> LoopbackResult:
+                       cycle_ms: float = DEFAULT_CYCLE_MS, force: ForceChannel | None = None,
+                       monitor: Callable[[RsiServer, Emulator], Listener] | None = None) -> LoopbackResult:
+    """``monitor(server, emulator)`` builds one more listener (``rthshil bench soak``'s)."""
     eth = load_ethernet_config()
     cycle_s = cycle_ms * 1e-3
     channel = f"rthshil-loopback-{next(_channels)}"
@@ -122,11 +131,12 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
     try:
         await sensor.start()
         await sensor.tare(100)
-        force = ForceChannel(component=2, offset_n=scenario.static_interface_force_n)
+        force = force or ForceChannel(component=2, offset_n=scenario.static_interface_force_n,
+                                      fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=max(3, trials // 5))
         task = RthsTask(scenario, sensor, trials, settle_s, return_s, force, cycle_s=cycle_s)
         server = RsiServer(eth, task, "127.0.0.1", cycle_s=cycle_s)
         marks = TrialMarks(task, server, emu, progress)
-        listeners = [marks] + ([Recorder(record)] if record else [])
+        listeners = [marks] + ([Recorder(record)] if record else []) + ([monitor(server, emu)] if monitor else [])
         runner = ServerRunner(server, "127.0.0.1", 0, listeners, status_log=False)
         port = await runner.start()
         emu.s = replace(emu.s, server=("127.0.0.1", port))

@@ -98,6 +98,7 @@ class TrialDriver:
         self._command = loop.z0
         self._return_from = 0.0
         self._invalid = 0
+        self._taint: str | None = None
         self.repeats = 0  # trials aborted and run again
 
     @property
@@ -114,6 +115,12 @@ class TrialDriver:
         """The next call integrates: it needs the force samples of its steps."""
         return self.phase == "trial" and self.loop.record.cycles_done > 0
 
+    def taint(self, reason: str) -> None:
+        """Something wrong reached the present trial (a rejected measurement): when it ends it is
+        not learned from, and it is run again."""
+        if self.phase == "trial" and self._taint is None:
+            self._taint = reason
+
     @property
     def invalid_force_samples(self) -> int:
         """Stale or invalid force samples in the present (or last) trial."""
@@ -123,13 +130,14 @@ class TrialDriver:
         """Force samples of this trial that were stale or invalid (they reach the result)."""
         self._invalid += n
 
-    def cycle(self, position_m: float, forces: Sequence[float] = (), cycles: int = 1) -> float:
+    def cycle(self, position_m: float, forces: Sequence[float] = (), cycles: int = 1, ready: bool = True) -> float:
         """One command cycle: the measured position (m, any frame), the force samples of the
         steps since the last cycle, the cycles since the last call. Returns the command (m,
-        interface coordinates: ``z0`` is the start)."""
+        interface coordinates: ``z0`` is the start). ``ready`` False holds the settle phase
+        (the next trial starts only when the sensor delivers)."""
         self.row = None
         if self.phase == "settle":
-            if self._in_phase < self.settle_cycles:
+            if self._in_phase < self.settle_cycles or not ready:
                 self._in_phase += cycles
                 return self.z0
             self._begin_trial(position_m)
@@ -158,6 +166,7 @@ class TrialDriver:
         self._next_phase("trial")
         self._p_start = position_m
         self._invalid = 0
+        self._taint = None
         self.loop.start_trial()
 
     def _trial_cycle(self, position_m: float, forces: Sequence[float]) -> float:
@@ -171,7 +180,10 @@ class TrialDriver:
         if not abs(loop.numerical.z - self.z0) < self.divergence_limit:  # diverged (or NaN)
             self.abort_trial(f"diverged: the numerical interface left z0 +- {self.divergence_limit:g} m")
         elif loop.finished:
-            self._close(loop.end_trial(), learned=True, reason=None)
+            if self._taint is not None:
+                self._close(loop.abort_trial(), learned=False, reason=self._taint, repeat=True)
+            else:
+                self._close(loop.end_trial(), learned=True, reason=None)
         return zad
 
     def abort_trial(self, reason: str, repeat: bool = False) -> None:
@@ -183,7 +195,7 @@ class TrialDriver:
 
     def _close(self, rec: TrialRecord, learned: bool, reason: str | None, repeat: bool = False) -> None:
         loop = self.loop
-        learned = learned and rec.cycles_done == loop.cycles and bool(np.all(np.isfinite(rec.e_track)))
+        learned = learned and loop.learnable(rec)
         result = summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, self._invalid)
         result.repeated = repeat
         self.results.append(result)

@@ -3,70 +3,15 @@
 import numpy as np
 import pytest
 
-from rsi_emulator.cell import Cell
-from rthshil.plant import CartesianMotion
 from rthshil.record import COL, COLUMNS, RecordWriter, RowRing, read_record, trial_rows
-from rthshil.rsi.ethernet import load_ethernet_config
-from rthshil.rsi.server import RsiServer
-from rthshil.rsi.tasks import ForceChannel, RthsTask
 from rthshil.virtual import TransferSettings, VirtualExperiment
 
-ETH = load_ethernet_config()
-ROB = ('<Rob Type="KUKA"><RIst X="{x:.9f}" Y="0.0" Z="{z:.9f}" A="0.0" B="180.0" C="0.0"/>'
-       '<IPOC>{ipoc}</IPOC></Rob>')
 
-
-class _Transport:
-    def __init__(self):
-        self.replies = []
-
-    def sendto(self, data, addr):
-        self.replies.append(data.decode())
-
-
-class _CellSensor:
-    """The specimen's force at any instant, as a sensor sample stamped with that instant."""
-
-    def __init__(self, cell):
-        self.cell = cell
-
-    def valid_sample_at(self, t):
-        from types import SimpleNamespace
-
-        return SimpleNamespace(t=t, wrench=(0.0, 0.0, self.cell.force_at(t), 0.0, 0.0, 0.0))
-
-
-def _server_trial(scenario, delay_s, cycle_s=0.004):
-    """One rths trial through the real server, against the emulator's cell, on an injected clock:
-    datagram k arrives at exactly k cycles, so only the transport's timing is taken away."""
-    import re
-
-    cell = Cell(CartesianMotion("ideal"), delay_s, delay_s, cycle_s, scenario)
-    task = RthsTask(scenario, _CellSensor(cell), trials=1, settle_s=0.0, return_s=0.0, force=ForceChannel(),
-                    cycle_s=cycle_s)
-    now = [0]
-    server = RsiServer(ETH, task, freeze_gc=False, cycle_s=cycle_s, clock_ns=lambda: now[0])
-    server.transport = tr = _Transport()
-    start_z_mm = 900.0
-    corr = 0.0
-    k = 0
-    while not task.finished and k < 10_000:
-        t = k * cycle_s
-        if k:
-            cell.push_correction(t - cycle_s, (0.0, 0.0, corr))
-            cell.advance_to(t + cycle_s)
-        now[0] = round(t * 1e9)
-        z = start_z_mm + cell.measured_offset_mm(t)[2]
-        server.datagram_received(ROB.format(x=1200.0, z=z, ipoc=1000 + k * round(cycle_s * 1e3)).encode(),
-                                 ("127.0.0.1", 50000))
-        corr = float(re.search(r'<RKorr [^>]*Z="([-0-9.e]+)"', tr.replies[-1]).group(1))
-        k += 1
-    rows = server.ring.drain()
-    return rows[rows[:, COL["phase"]] == 1], task
+from .cellrobot import server_trial as _server_trial
 
 
 def test_the_server_and_the_virtual_experiment_record_the_same_trial_column_by_column(table1, tmp_path):
-    server_rows, task = _server_trial(table1, 0.008)
+    server_rows, task, _ = _server_trial(table1, 0.008)
     virtual = VirtualExperiment(table1, TransferSettings(0.008, 0.008, "ideal"))
     kept = []
     virtual.run(1, on_trial=lambda r, rec: kept.append(trial_rows(rec, r.trial)))
@@ -102,7 +47,7 @@ def test_the_server_and_the_virtual_experiment_record_the_same_trial_column_by_c
 def test_a_12ms_cycle_keeps_model_time_equal_to_robot_time_and_matches_virtual_at_12ms(table1):
     from rthshil.scenario import at_command_period
 
-    rows, task = _server_trial(table1, 0.012, cycle_s=0.012)
+    rows, task, _ = _server_trial(table1, 0.012, cycle_s=0.012)
     sc12 = at_command_period(table1, 0.012)
     assert task.scenario.solver.command_every == 12 and task.loop.cycles == sc12.trial_cycles + 1 == 335
     r = task.results[0]

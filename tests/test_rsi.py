@@ -176,7 +176,13 @@ class _Step:
         return {}
 
 
-def _feed(server, ipocs, z=640.0):
+FEED = ('<Rob TYPE="KUKA"><RIst X="1768.0" Y="0.0" Z="{z}" A="0.0" B="90.0" C="0.0"/>'
+        '<RSol X="1768.0" Y="0.0" Z="{sol}" A="0.0" B="90.0" C="0.0"/><IPOC>{ipoc}</IPOC></Rob>')
+
+
+def _feed(server, ipocs, z=640.0, applies=True):
+    """An in-process robot: RSol reports the last reply's correction as applied (``applies``),
+    or the RSI_ON pose for ever (a robot that applies nothing)."""
     class T:
         sent = []
 
@@ -185,8 +191,11 @@ def _feed(server, ipocs, z=640.0):
 
     t = T()
     server.transport = t
+    applied = 0.0
     for ip in ipocs:
-        server.datagram_received(SIMULATOR.format(ipoc=ip, z=z).encode(), ("127.0.0.1", 50000))
+        server.datagram_received(FEED.format(ipoc=ip, z=z, sol=640.0 + applied).encode(), ("127.0.0.1", 50000))
+        if applies and t.sent:
+            applied = _z(t.sent[-1])
     return t.sent
 
 
@@ -205,11 +214,18 @@ def test_corrections_are_bounded_in_size_and_step_and_nan_stops():
     assert _z(sent[-1]) == 20.0  # the last bounded value is held, never NaN
 
 
+def test_the_step_bound_holds_against_what_the_robot_reports_it_applied():
+    task = _Step([(0, 0, 10.0, 0, 0, 0)] * 10)
+    server = RsiServer(ETH, task, limits=Limits(max_step_mm=0.5), freeze_gc=False)
+    sent = _feed(server, range(100, 140, 4), applies=False)  # a stalled robot: RSol stays at the RSI_ON pose
+    assert [_z(r) for r in sent] == [0.5] * 10  # each reply one step from what the robot applied, not from the last reply
+
+
 def test_the_ipoc_step_is_the_configured_cycle_gaps_are_caught_up_and_stale_ipocs_do_not_advance():
     task = _Step([])
     server = RsiServer(ETH, task, freeze_gc=False)
     _feed(server, [1000, 1004, 1008, 1020, 1020, 1016, 1024])  # step 4, a gap of 3, a repeat, an old one
-    assert server.ipoc_step == 4 and server.stream_step == 4
+    assert server.ipoc_step == 4
     assert [c for _, _, c in task.calls] == [1, 1, 1, 3, 1]
     assert server.counters.cycles_missed == 2 and server.counters.stale_ipoc == 2
     assert task.calls[-1][1] == pytest.approx(6 * 0.004)  # robot time from IPOC, not the PC clock

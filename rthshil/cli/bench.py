@@ -17,7 +17,8 @@ from .common import add_cycle_arg, add_motion_model_arg, check_actuators, is_arm
 
 def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print JSON")
-    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity"))
+    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity", "soak"))
+    p.add_argument("--minutes", type=float, default=10.0, help="soak: how long the emulated experiment runs")
     p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
     p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
     p.add_argument("--emulate", action="store_true", help="latency: run against the emulator")
@@ -115,7 +116,62 @@ def bench_virtual(args: argparse.Namespace) -> int:
     return 0
 
 
+def bench_soak(args: argparse.Namespace) -> int:
+    """The loopback for ``--minutes``: trials done, faults, RSS slope, late packets and p99 per minute."""
+    import asyncio
+    import math
+
+    from ..loopback import LoopbackFault, run_loopback
+    from ..scenario import load_scenario
+    from ..soak import SoakMonitor
+
+    positive("--minutes", args.minutes)
+    actuator = check_actuators(args.actuator or "kr16")[0]
+    scenario = load_scenario(args.scenario)
+    settle_s, return_s = 0.5, 1.0
+    trials = max(1, math.ceil(args.minutes * 60.0 / (settle_s + scenario.trial_duration_s + return_s)))
+    monitors: list[SoakMonitor] = []
+
+    def monitor(server, emu):
+        monitors.append(SoakMonitor(server, emu))
+        return monitors[-1]
+
+    print(f"rthshil bench soak: {trials} trials of {scenario.name} on the {actuator}, about {args.minutes:g} min",
+          file=sys.stderr)
+    try:
+        result = asyncio.run(run_loopback(scenario, actuator, args.delay_ms, trials, options_for(actuator, args)
+                                          if is_arm(actuator) else {}, settle_s=settle_s, return_s=return_s,
+                                          cycle_ms=args.cycle_ms, monitor=monitor))
+    except LoopbackFault as exc:
+        print(f"rthshil bench soak: {exc}", file=sys.stderr)
+        return 1
+    d = result.as_dict()
+    mon = monitors[0]
+    warmup_s = 60.0 if args.minutes > 2 else 10.0
+    slope = mon.rss_slope_kb_per_s(warmup_s)
+    done = [t for t in d["trials"] if t["learned"]]
+    ok = len(done) == trials and d["fault"] is None and not (slope > 10.0)
+    out = {
+        "benchmark": "soak: the fully emulated loopback for minutes, memory and link per minute",
+        "minutes": args.minutes, "trials_planned": trials, "trials_done": len(done),
+        "trials_repeated": sum(t["repeated"] for t in d["trials"]), "fault": d["fault"],
+        "rss_start_mb": mon.samples[0][1] / 2**20 if mon.samples else None,
+        "rss_end_mb": mon.samples[-1][1] / 2**20 if mon.samples else None,
+        "rss_slope_after_warmup_kb_per_s": slope, "warmup_s": warmup_s, "target_rss_slope_kb_per_s": 10.0,
+        "per_minute": mon.minutes, "late_packets": d["late_packets"], "rsi_timeouts": d["rsi_timeouts"],
+        "latency": d["latency"], "force_age_us": d["server"]["task"]["force_age_us"],
+        "e_rms_rel_first_last": [d["trials"][0]["e_rms_rel"], d["trials"][-1]["e_rms_rel"]],
+        "verdict": "PASS" if ok else "FAIL",
+    }
+    write_json(args.json, out)
+    print(f"soak: {len(done)}/{trials} trials, fault {d['fault']}, RSS slope {slope:.2f} kB/s after warm-up, "
+          f"late {d['late_packets']}: {out['verdict']}", file=sys.stderr)
+    return 0 if ok else 1
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.what == "soak":
+        return bench_soak(args)
     if args.repeat < 1:
         raise ConfigError(f"--repeat must be at least 1, got {args.repeat}")
     if args.what == "latency":

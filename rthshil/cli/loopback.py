@@ -26,6 +26,8 @@ def add_parser(sub) -> None:
     p.add_argument("--record", help="per-cycle CSV record of the server")
     p.add_argument("--json", help="result file ('-' for stdout)")
     p.add_argument("--plots", help="folder for the PNG figures")
+    p.add_argument("--realtime-priority", type=int, metavar="N",
+                   help="SCHED_FIFO priority for the process and its threads, where permitted (reported in the JSON)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 
@@ -51,6 +53,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"rthshil loopback: {scenario.name}, {args.actuator}, tau = {args.delay_ms:g} ms each side, "
           f"{args.trials} trials, cycle {args.cycle_ms:g} ms (RSI over UDP 127.0.0.1, CAN on the virtual bus)",
           file=sys.stderr)
+    realtime_report = None
+    if args.realtime_priority is not None:
+        from ..rsi import realtime
+
+        if not 1 <= args.realtime_priority <= 99:
+            raise ConfigError(f"--realtime-priority must be 1..99, got {args.realtime_priority}")
+        realtime_report = realtime.apply(args.realtime_priority)  # before the threads start: they inherit it
     try:
         result = asyncio.run(run_loopback(scenario, args.actuator, args.delay_ms, args.trials, opts, args.record,
                                           args.settle_s, args.return_s, None if args.quiet else print_progress,
@@ -59,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"rthshil loopback: {exc}", file=sys.stderr)
         return 1
     out = result.as_dict()
+    if realtime_report is not None:
+        out["realtime"] = realtime_report
     if args.plots:
         from .. import plots
 

@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
             record = args.record or (str(cfg.path(srv.record_dir) / f"serve-{args.task}-{time.strftime('%Y%m%d-%H%M%S')}.csv")
                                      if args.task == "rths" else None)
             server = RsiServer(eth, task, robot, cfg.limits, cycle_s, srv.watchdog_ms * 1e-3, srv.message)
-            runner = ServerRunner(server, host, port, [Recorder(record)] if record else [])
+            runner = ServerRunner(server, host, port, [Recorder(record)] if record else [], device=srv.interface)
             bound = await runner.start()
             print(f"rthshil serve: task {args.task} on {host}:{bound}, robot {robot}, cycle {srv.cycle_ms:g} ms, "
                   f"SENTYPE {eth.sentype}, Ethernet config {eth.path}", file=sys.stderr, flush=True)

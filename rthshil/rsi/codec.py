@@ -73,11 +73,14 @@ class RobDecoder:
         ipoc_el = root.find("IPOC")
         if ipoc_el is None or ipoc_el.text is None:
             raise Rejected("empty" if len(root) == 0 else "no_ipoc")
+        text = ipoc_el.text.strip()
+        if len(text) > 19:  # beyond a 63-bit counter (and no 4300-digit int parse on the hot path)
+            raise Rejected("bad_ipoc", text[:20])
         try:
-            ipoc = int(ipoc_el.text.strip())
+            ipoc = int(text)
         except ValueError:
-            raise Rejected("bad_ipoc", ipoc_el.text[:20]) from None
-        if ipoc < 0:
+            raise Rejected("bad_ipoc", text[:20]) from None
+        if not 0 <= ipoc < 1 << 63:
             raise Rejected("bad_ipoc", str(ipoc))
         msg = RobMessage(ipoc, root.get("Type") or root.get("TYPE"))
         for name, ch in self.elements.items():

@@ -13,11 +13,14 @@ stops them. It returns the server's summary with how the run ended.
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import signal
+import socket
 import time
 from typing import Callable, Iterable
 
+from ..config import ConfigError
 from .listener import Listener
 from .server import RsiServer
 
@@ -28,9 +31,13 @@ TICK_S = 0.05
 
 class ServerRunner:
     def __init__(self, server: RsiServer, host: str = "127.0.0.1", port: int = 0,
-                 listeners: Iterable[Listener] = (), status_every_s: float = 1.0, status_log: bool = True):
+                 listeners: Iterable[Listener] = (), status_every_s: float = 1.0, status_log: bool = True,
+                 device: str = ""):
         self.server = server
         self.host, self.port = host, port
+        self.device = device
+        self.starved_ticks = 0  # housekeeping ticks that came a watchdog period late: the host, not the robot
+        self.gc_young_max_us = 0
         self.listeners: list[Listener] = list(listeners)
         self.status_every_s = status_every_s
         self.status_log = status_log
@@ -43,14 +50,46 @@ class ServerRunner:
         self.listeners.append(listener)
 
     async def start(self) -> int:
-        """Bind the endpoint (port 0: an ephemeral one); returns the port."""
+        """Bind the endpoint (port 0: an ephemeral one); returns the port. A port in use or an
+        address that is not this host's is a :class:`ConfigError` naming it."""
         if self.transport is None:
-            loop = asyncio.get_running_loop()
-            self.transport, _ = await loop.create_datagram_endpoint(lambda: self.server,
-                                                                    local_addr=(self.host, self.port))
-            self.port = self.transport.get_extra_info("sockname")[1]
+            await self._bind()
             self.server.freeze()  # before the first datagram
         return self.port
+
+    async def _bind(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            family = socket.getaddrinfo(self.host, self.port, type=socket.SOCK_DGRAM)[0][0]
+            sock = socket.socket(family, socket.SOCK_DGRAM)
+        except (socket.gaierror, UnicodeError) as exc:
+            raise ConfigError(f"listen address '{self.host}' does not resolve ({exc}): check --listen") from None
+        try:
+            if self.device:  # only the RSI network card (needs CAP_NET_RAW)
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_BINDTODEVICE, self.device.encode())
+            sock.bind((self.host, self.port))
+        except OSError as exc:
+            sock.close()
+            what = f"{self.host}:{self.port}" + (f" on {self.device}" if self.device else "")
+            raise ConfigError(f"cannot listen on {what}: {exc.strerror or exc} (a port in use, or an address "
+                              "that is not this host's: check --listen / [server] listen, interface)") from None
+        sock.setblocking(False)
+        self.transport, _ = await loop.create_datagram_endpoint(lambda: self.server, sock=sock)
+        self.server.raw_socket = sock
+        self.server.peer = None
+        self.port = sock.getsockname()[1]
+
+    async def _rebind(self) -> None:
+        """After a session ended (link lost, the robot's clock moved): a fresh socket on the same
+        port, no longer connected to the robot's old port, so that a new RSI_ON is heard."""
+        if self.transport is not None and self.server.peer is not None:
+            self.transport.close()
+            self.transport = None
+            await asyncio.sleep(0)  # let the old transport close its socket
+            try:
+                await self._bind()
+            except ConfigError as exc:
+                self.server.fault = self.server.fault or f"could not listen again after the link loss: {exc}"
 
     def interrupt(self) -> None:
         """End the run at the next tick (what SIGINT and SIGTERM do)."""
@@ -78,19 +117,26 @@ class ServerRunner:
             seen = 0
             finished_at: float | None = None
             tick = min(TICK_S, server.watchdog_s / 2)
+            last_tick = time.monotonic()
+            resyncs = server.counters.resyncs
             while True:
-                try:
-                    await asyncio.wait_for(self._interrupt.wait(), tick)
-                except asyncio.TimeoutError:
-                    pass
+                await asyncio.sleep(tick)  # no wait_for: its timeout raises, and with GC frozen each raise leaks
                 now = time.monotonic()
-                server.check_watchdog(now)
+                if now - last_tick > tick + server.watchdog_s:
+                    # the host starved this process: datagrams may be waiting in the socket, so
+                    # the watchdog judges the robot at the next tick, when they have been read
+                    self.starved_ticks += 1
+                elif server.check_watchdog(now) or server.counters.resyncs != resyncs:
+                    resyncs = server.counters.resyncs
+                    await self._rebind()
+                last_tick = now
                 if server.last_arrival is not None:
                     server.freeze()  # again after a link loss thawed it
                 self._drain()
                 if now >= next_status:
                     next_status += self.status_every_s
                     seen = self._status(seen)
+                    self._collect_young()
                 if self._interrupt.is_set():
                     self.ended = "interrupted"
                     break
@@ -126,9 +172,21 @@ class ServerRunner:
         self.listeners.clear()
 
     def summary(self) -> dict:
-        return self.server.summary() | {"ended": self.ended, "listener_errors": self.listener_errors}
+        return self.server.summary() | {"ended": self.ended, "listener_errors": self.listener_errors,
+                                        "starved_ticks": self.starved_ticks, "gc_young_max_us": self.gc_young_max_us}
 
     # -- housekeeping ----------------------------------------------------------------------------
+    def _collect_young(self) -> None:
+        """Once a second, between datagrams: collect the youngest generation. The collector is
+        frozen for the run (no pause on the hot path), so reference cycles made since (asyncio's,
+        the sensor driver's) would otherwise pile up; a young-generation pass over one second's
+        objects takes well under a millisecond (``gc_young_max_us`` in the summary)."""
+        if self.server._gc_frozen:
+            t0 = time.perf_counter_ns()
+            gc.collect(0)
+            us = (time.perf_counter_ns() - t0) // 1000
+            self.gc_young_max_us = max(self.gc_young_max_us, us)
+
     def _drain(self) -> None:
         rows = self.server.ring.drain()
         if len(rows):
@@ -143,9 +201,10 @@ class ServerRunner:
         if self.status_log:
             c = server.counters
             log.info("cycles %d (+%d/s), rejected %d, foreign %d, gaps %d, robot late %d, clipped %d, "
-                     "reply p99 %s us%s", c.replies, c.datagrams - seen, sum(c.rejected.values()), c.foreign,
+                     "reply p99 %s us%s%s", c.replies, c.datagrams - seen, sum(c.rejected.values()), c.foreign,
                      c.ipoc_gaps, c.robot_late, c.clipped, status["latency"].get("p99_us"),
-                     f", FAULT {server.fault}" if server.fault else "")
+                     f", FAULT {status['fault']}" if status["fault"] else "",
+                     f"; {status['link_hint']}" if status["link_hint"] else "")
         return server.counters.datagrams
 
     def _call(self, listener: Listener, method: str, *args) -> None:

@@ -20,6 +20,7 @@ from .tasks import ForceChannel, SineSettings
 @dataclass(frozen=True)
 class ServerSection:
     listen: str = "0.0.0.0"  # address to bind; the port comes from the Ethernet config
+    interface: str = ""  # bind to this network card only (SO_BINDTODEVICE, needs CAP_NET_RAW), e.g. "eth1"
     port: int = 0  # the port the controller is set up for (0: take the Ethernet config's)
     sentype: str = ""  # the SENTYPE the controller is set up for ("": take the config's)
     robot: str = "127.0.0.1"  # the KR C4's RSI address: replies go to it only

@@ -31,6 +31,7 @@ from typing import Protocol
 from ..forcesource import ForceSource
 from ..hybrid import HybridLoop
 from ..scenario import Scenario, at_command_period
+from ..stats import Histogram
 from ..trials import PHASE_CODES, TrialDriver, TrialResult
 from .codec import RobMessage
 from .cycle import DEFAULT_CYCLE_S
@@ -54,6 +55,10 @@ class Task(Protocol):
 
     def record_row(self) -> tuple[float, ...]:
         """``(phase, trial, k, z_m, zad_m, z_meas_m, f_meas_n, f_damping_n)`` of the last cycle."""
+        ...
+
+    def on_rejected_measurement(self, reason: str) -> None:
+        """The server rejected a datagram of the robot's as implausible (its pose or correction)."""
         ...
 
     def summary(self) -> dict: ...
@@ -80,6 +85,9 @@ class HoldTask:
     def record_row(self) -> tuple[float, ...]:
         return NO_ROW
 
+    def on_rejected_measurement(self, reason: str) -> None:
+        pass
+
     def summary(self) -> dict:
         return {"task": self.name, "cycles": self.cycles}
 
@@ -103,6 +111,7 @@ class SineTask:
         self.fault: str | None = None
         self.commanded: list[tuple[float, float, float, float]] = []  # (t_robot, X, Y, Z) mm
         self.measured: list[tuple[float, float, float, float]] = []  # (t_robot, RIst X, Y, Z) mm
+        self.rejected_measurements = 0
 
     def command(self, t: float) -> tuple[float, float, float]:
         s = self.s
@@ -124,13 +133,18 @@ class SineTask:
         return (x, y, z, 0.0, 0.0, 0.0)
 
     def on_link_lost(self) -> None:
-        self.fault = "link lost during the sine"
+        if not self.finished:
+            self.fault = "link lost during the sine"
 
     def record_row(self) -> tuple[float, ...]:
         return NO_ROW
 
+    def on_rejected_measurement(self, reason: str) -> None:
+        self.rejected_measurements += 1  # not in the record: the delay fit never sees it
+
     def summary(self) -> dict:
-        return {"task": self.name, "cycles": len(self.commanded), **self.s.__dict__}
+        return {"task": self.name, "cycles": len(self.commanded), "fault": self.fault,
+                "rejected_measurements": self.rejected_measurements, **self.s.__dict__}
 
 
 @dataclass(frozen=True)
@@ -190,6 +204,7 @@ class RthsTask:
         self._forces: list[float] = []
         self._row: tuple[float, ...] = NO_ROW
         self._spoiled: str | None = None
+        self.force_age = Histogram(100_000)  # age (us) of the force sample each step used (last bin: >= 100 ms)
 
     def _spoil(self, reason: str) -> None:
         """Abort the trial the host spoiled and run it again; past ``max_repeats``, a fault."""
@@ -222,11 +237,15 @@ class RthsTask:
             self.fault = "the robot sends no RIst: the rths task needs the actual pose"
             return self._z_only((driver.command - self.z0) * 1e3)
         forces = self._force_samples(cycles, t_arrival) if driver.wants_forces else ()
+        ready = True
+        if driver.phase == "settle":  # a trial starts only when the sensor delivers
+            s = self.sensor.valid_sample_at(t_arrival)
+            ready = s is not None and t_arrival - s.t <= self.force.stale_after_s
         if self._spoiled is not None:
             self._spoil(self._spoiled)
             self._row = (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
             return self._z_only((driver.command - self.z0) * 1e3)
-        zad = driver.cycle(pose[2] * 1e-3, forces, cycles)
+        zad = driver.cycle(pose[2] * 1e-3, forces, cycles, ready)
         row = driver.row
         self._row = row if row is not None else (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
         return self._z_only((zad - self.z0) * 1e3)
@@ -250,6 +269,7 @@ class RthsTask:
             t_i = t_arrival - (n - i) * dt
             s = self.sensor.valid_sample_at(t_i)
             age = t_i - s.t if s is not None else math.inf
+            self.force_age.add(round(age * 1e6) if age < 0.1 else 99_999)
             if age > fc.stale_after_s:
                 invalid += 1
                 if age > fc.fault_after_s and self._spoiled is None:
@@ -268,6 +288,10 @@ class RthsTask:
     def record_row(self) -> tuple[float, ...]:
         return self._row
 
+    def on_rejected_measurement(self, reason: str) -> None:
+        """A trial with a rejected measurement is not learned from: it is repeated."""
+        self.driver.taint(f"rejected measurement ({reason})")
+
     def on_link_lost(self) -> None:
         if self.phase == "trial":
             self.fault = f"link lost in trial {self.driver.trial}: trial aborted, not learned from"
@@ -276,4 +300,6 @@ class RthsTask:
 
     def summary(self) -> dict:
         return {"task": self.name, "phase": self.phase, "command_period_s": self.scenario.solver.command_period_s,
+                "fault": self.fault, "repeated_trials": self.driver.repeats,
+                "force_age_us": self.force_age.percentiles((50, 99, 99.9, 99.99)),
                 "trials": [r.as_dict() for r in self.results]}

@@ -1,0 +1,141 @@
+"""The link under stress, real UDP: stalls, jitter and loss never make an applied step exceed the
+limit; a foreign flood is dropped by the kernel; faults reach the summary and the exit code."""
+
+import asyncio
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+
+from rthshil.rsi.ethernet import load_ethernet_config
+from rthshil.rsi.runner import ServerRunner
+from rthshil.rsi.server import Limits, RsiServer
+from rthshil.rsi.tasks import HoldTask, SineSettings, SineTask
+
+ETH = load_ethernet_config()
+FLOOD = """
+import socket, sys, time
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.2", 0))
+port, seconds = int(sys.argv[1]), float(sys.argv[2])
+msg = b'<Rob Type="KUKA"><RIst X="0" Y="0" Z="900.0" A="0" B="0" C="0"/><IPOC>%d</IPOC></Rob>'
+end, n = time.monotonic() + seconds, 0
+while time.monotonic() < end and n < 2_000_000:
+    try:
+        s.sendto(msg % (1000 + 4 * n), ("127.0.0.1", port))
+    except OSError:
+        pass
+    n += 1
+print(n)
+"""
+
+
+def _emulator(port, *extra):
+    return subprocess.Popen([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--json", "-",
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+
+
+async def _serve(task, emulator_args, flood_s=0.0, limits=Limits()):
+    server = RsiServer(ETH, task, "127.0.0.1", limits)
+    runner = ServerRunner(server, "127.0.0.1", 0, status_log=False)
+    port = await runner.start()
+    emu = _emulator(port, *emulator_args)
+    flood = None
+    if flood_s:
+        await asyncio.sleep(0.5)  # the robot's first datagrams have come: the socket is connected to it
+        flood = subprocess.Popen([sys.executable, "-c", FLOOD, str(port), str(flood_s)], stdout=subprocess.PIPE, text=True)
+    summary = await runner.run(stop_when=lambda: emu.poll() is not None, stop_when_finished=False)
+    out, _ = await asyncio.to_thread(emu.communicate, timeout=30)
+    sent = int(flood.communicate(timeout=30)[0]) if flood else 0
+    return summary, json.loads(out), sent
+
+
+@pytest.mark.realtime
+def test_stalls_jitter_and_loss_never_make_an_applied_step_exceed_the_limit():
+    # 20 mm at 2 Hz asks for 250 mm/s: twice what 0.5 mm per 4 ms cycle allows, so the bound works all the time
+    task = SineTask(SineSettings(amplitude_mm=(20.0, 0.0, 20.0), frequency_hz=(2.0, 1.0, 2.0), duration_s=30, ramp_s=0.2))
+    summary, emu, _ = asyncio.run(_serve(task, ["--duration", "4", "--stall-ms", "30", "--stall-every-s", "0.5",
+                                                "--jitter-ms", "4", "--loss", "0.05", "--timeout", "1000"]))
+    assert summary["clipped"] > 500 and emu["counters"]["lost_out"] > 0
+    assert emu["max_applied_step_mm"] <= Limits().max_step_mm + 1e-4  # the reply's 4 decimals
+
+
+@pytest.mark.realtime
+def test_a_foreign_flood_is_dropped_by_the_kernel_and_the_robot_is_answered():
+    summary, emu, flooded = asyncio.run(_serve(HoldTask(), ["--duration", "4"], flood_s=3.0))
+    c = emu["counters"]
+    assert flooded > 10_000  # full speed from 127.0.0.2 for 3 s
+    # connected to the robot: the kernel, not Python, dropped them (a few came before the connect)
+    assert summary["kernel_filtered_sessions"] >= 1 and summary["foreign"] < 0.01 * flooded
+    assert c["matched"] >= 0.99 * emu["cycles"] and summary["stop_replies"] == 0
+    assert "RSI_OFF" in emu["stop"]
+
+
+def _rthshil(*args, timeout=60):
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "rthshil", *args], capture_output=True, text=True, timeout=timeout)
+    return proc, time.monotonic() - t0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["serve", "--listen", "127.0.0.1:99999", "--duration", "1"], "outside 0..65535"),
+    (["serve", "--listen", "192.0.2.7:0", "--duration", "1"], "cannot listen on 192.0.2.7:0"),
+    (["serve", "--robot", "999.1.1.1", "--listen", "127.0.0.1:0", "--duration", "1"], "does not resolve"),
+    (["serve", "--config", "."], "is a folder"),
+    (["serve", "--task", "rths", "--can", "virtual:nobody-here", "--listen", "127.0.0.1:0"], "no force sensor answers"),
+    (["serve", "--task", "rths", "--can", "nosuchbus:x", "--listen", "127.0.0.1:0"], "no CAN bus nosuchbus:x"),
+    (["virtual", "--trials", "0"], "--trials must be positive"),
+    (["virtual", "--delay-ms", "-5", "--trials", "1"], "zero or more"),
+    (["loopback", "--trials", "0"], "--trials must be positive"),
+    (["loopback", "--delay-ms", "0", "--trials", "1"], "at least one cycle"),
+    (["bench", "latency", "--emulate", "--duration", "0"], "--duration must be positive"),
+])
+def test_bad_settings_end_in_one_line_naming_them_and_exit_code_2(args, message):
+    proc, _ = _rthshil(*args)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) <= 2, proc.stderr
+
+
+@pytest.mark.parametrize("toml, message", [
+    ("[limits]\nmax_step_mm = -1\n", "limits.max_step_mm' must be a positive number"),
+    ("[limits]\nmax_step_mm = 60\n", "must not exceed 'limits.max_translation_mm'"),
+    ("[server]\nwatchdog_ms = -5\n", "server.watchdog_ms' must be positive"),
+    ("[server]\ncycle_ms = 0\n", "'server.cycle_ms' must be 4 (#IPO_FAST) or 12 (#IPO)"),
+    ("[sensor]\nrate_hz = 0\n", "'sensor.rate_hz' must be positive"),
+    ('[sensor]\nvendor = "acme"\n', "'sensor.vendor' must be one of"),
+    ("[sensor.force]\nfault_after_s = 0.001\n", "stale_after_s must be positive and at most"),
+])
+def test_a_bad_cell_file_names_the_setting(tmp_path, toml, message):
+    cfg = tmp_path / "cell.toml"
+    cfg.write_text(toml)
+    proc, _ = _rthshil("serve", "--config", str(cfg), "--listen", "127.0.0.1:0", "--duration", "1")
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_a_port_in_use_is_named():
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        proc, _ = _rthshil("serve", "--listen", f"127.0.0.1:{port}", "--duration", "1")
+    assert proc.returncode == 2 and f"cannot listen on 127.0.0.1:{port}" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_wrong_robot_address_is_a_fault_that_says_so(tmp_path):
+    """Datagrams come, none from the configured robot: the summary says to check --robot."""
+    async def main():
+        server = RsiServer(ETH, HoldTask(), "127.0.0.5")
+        runner = ServerRunner(server, "127.0.0.1", 0, status_log=False)
+        port = await runner.start()
+        emu = _emulator(port, "--duration", "0.5", "--timeout", "1000")
+        summary = await runner.run(stop_when=lambda: emu.poll() is not None, stop_when_finished=False)
+        await asyncio.to_thread(emu.communicate, timeout=30)
+        return summary
+
+    summary = asyncio.run(main())
+    assert summary["replies"] == 0 and summary["foreign"] > 50
+    assert "0 datagrams from the configured robot 127.0.0.5" in summary["fault"] and "--robot" in summary["fault"]
