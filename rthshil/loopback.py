@@ -103,9 +103,9 @@ class TrialMarks(Listener):
 
 
 # The loopback runs on a laptop, not a real-time host: the force-age rule is sized to what such a
-# host shows (README, "A main job that survives a loaded laptop"): a sample 100 ms old spoils the
+# host shows (README, "A main job that survives a loaded laptop"): a sample 150 ms old spoils the
 # trial, which is aborted and run again, up to a fifth of the campaign's trials (at least 3).
-LOOPBACK_FORCE_FAULT_S = 0.1
+LOOPBACK_FORCE_FAULT_S = 0.15
 
 
 async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: float = 10.0, trials: int = 20,

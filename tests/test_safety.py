@@ -139,3 +139,29 @@ def test_a_wrong_robot_address_is_a_fault_that_says_so(tmp_path):
     summary = asyncio.run(main())
     assert summary["replies"] == 0 and summary["foreign"] > 50
     assert "0 datagrams from the configured robot 127.0.0.5" in summary["fault"] and "--robot" in summary["fault"]
+
+
+@pytest.mark.realtime
+def test_sigint_ends_serve_promptly_after_a_hostile_ipoc():
+    import re
+    import signal
+    import socket
+
+    proc = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "sine", "--listen", "127.0.0.1:0",
+                             "--json", "-"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    port = int(re.search(r"on 127\.0\.0\.1:(\d+)", proc.stderr.readline()).group(1))
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(1.0)
+    rob = '<Rob Type="KUKA"><RIst X="0" Y="0" Z="900.0" A="0" B="0" C="0"/><IPOC>{}</IPOC></Rob>'
+    for ipoc in (1000, 1004, 1008 + 10**9, 1008):  # the third is off the clock by 1e9 ms
+        s.sendto(rob.format(ipoc).encode(), ("127.0.0.1", port))
+        if ipoc != 1008 + 10**9:
+            s.recv(4096)
+    s.close()
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=10)
+    elapsed = time.monotonic() - t0
+    d = json.loads(out)
+    assert d["ended"] == "interrupted" and d["rejected"]["ipoc_jump"] == 1 and d["replies"] == 3
+    assert elapsed < 3.0  # within 1 s on an idle machine; the margin is for a loaded one
