@@ -154,3 +154,30 @@ def test_a_trial_the_host_spoiled_is_aborted_unlearned_and_run_again(table1):
     assert task.phase == "trial" and task.driver.trial == 1
     task.on_cycle(msg, t + 0.1, 1, t + 0.1)  # spoiled again: past max_repeats it is a fault
     assert "no valid force" in task.fault and task.driver.trials == 1
+
+
+async def test_a_robot_that_goes_away_mid_trial_is_a_fault_and_nothing_is_learned(table1):
+    sc = apply_overrides(table1, {"excitation.frequency_hz": 1.0})
+    wrench = [0.0, 0.0, sc.static_interface_force_n, 0.0, 0.0, 0.0]
+    bus, dev = can.Bus(interface="virtual", channel="gone"), can.Bus(interface="virtual", channel="gone")
+    sim = SimulatedSensor(dev, wrench=lambda: tuple(wrench), noise_counts=0.5, offset_counts=[0] * 6)
+    sim.start()
+    sensor = FTSensor(bus)
+    await sensor.start()
+    task = RthsTask(sc, sensor, trials=2, settle_s=0.2, return_s=0.3, force=ForceChannel(component=2))
+    runner = ServerRunner(RsiServer(load_ethernet_config(), task, "127.0.0.1"), "127.0.0.1", 0, status_log=False)
+    port = await runner.start()
+    stop = threading.Event()
+    robot = asyncio.create_task(asyncio.to_thread(_robot, port, sc, wrench, stop, seconds=0.8))  # dies in trial 1
+    try:
+        summary = await runner.run(duration_s=10.0, stop_when=lambda: task.fault is not None and robot.done())
+    finally:
+        stop.set()
+        await robot
+        runner.close()
+        await sensor.stop()
+        sim.stop()
+        bus.shutdown()
+        dev.shutdown()
+    assert "link lost in trial 1" in summary["fault"] and summary["watchdog_trips"] == 1
+    assert [(r.trial, r.learned) for r in task.results] == [(1, False)] and not task.loop.ilc.delta.any()
