@@ -62,6 +62,9 @@ class EmulatorSettings:
     status_every_s: float = 1.0
     precise_timing: bool = False  # spin the last 1.5 ms to each deadline (asyncio sleeps wake up to 1 ms late)
     stall_ms: float = 0.0  # every stall_every_s the controller stalls this long (then catches up its deadlines)
+    # SEND values of a program running in RSI_MOVECORR that the models do not make (a driver that
+    # scales by the override must not read 0 %): user tags of the SEND part, by tag
+    signals: dict = field(default_factory=lambda: {"OvPro.R": 100.0, "ProgStatus.R": 3.0})
     stall_every_s: float = 1.0
 
 
@@ -89,6 +92,9 @@ class Emulator(asyncio.DatagramProtocol):
         self.decoder = SenDecoder(config)
         self._slots = {name: i for i, name in enumerate(self.encoder.slots)}
         self._values = [0.0] * len(self.encoder.slots)
+        for tag, value in s.signals.items():  # constant: set once
+            if tag in self._slots:
+                self._values[self._slots[tag]] = value
         self.rng = random.Random(s.seed)
         self.status_stream = status_stream
         self.transport: asyncio.DatagramTransport | None = None

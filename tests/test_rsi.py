@@ -332,3 +332,16 @@ def test_serve_config_resolves_paths_from_its_folder_and_names_typos(tmp_path):
     cfg_file.write_text('[server]\nrobott = "x"\n')
     with pytest.raises(ConfigError, match=r"unknown key 'server.robott'; did you mean 'robot'"):
         load_serve_config(cfg_file)
+
+
+def test_a_simulator_that_counts_ipoc_in_cycles_runs_on_the_configured_cycle_time():
+    task = _Step([])
+    server = RsiServer(ETH, task, freeze_gc=False)  # 4 ms
+    _feed(server, [7000 + k for k in range(40)])  # IPOC + 1 per datagram, as some simulators do
+    assert server.fault is None and server.summary()["ipoc_counts"] == "cycles"
+    assert [c for _, _, c in task.calls] == [1] * 40
+    assert task.calls[-1][1] == pytest.approx(39 * 0.004)  # robot time: 39 cycles of 4 ms, not 39 ms
+    # ... but once a session counts ms, one datagram of IPOC + 1 is off the clock
+    server2 = RsiServer(ETH, _Step([]), freeze_gc=False)
+    _feed(server2, [1000, 1004, 1008, 1012, 1016, 1017, 1020])
+    assert server2.counters.rejected["ipoc_jump"] == 1 and server2.summary()["ipoc_counts"] == "ms"

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from ..rsi.ethernet import load_ethernet_config
     from ..rsi.recorder import Recorder
     from ..rsi.runner import ServerRunner
-    from ..rsi.server import RsiServer
+    from ..rsi.server import RsiServer, require_channels
     from ..rsi.settings import load_serve_config
     from ..rsi.tasks import HoldTask, RthsTask, SineTask
     from ..scenario import load_scenario
@@ -47,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
     host, port = parse_host_port(args.listen, eth.port, "--listen") if args.listen else (srv.listen, eth.port)
     robot = args.robot or srv.robot
     scenario = load_scenario(args.scenario or cfg.experiment.scenario) if args.task == "rths" else None
+    if args.task == "rths":
+        require_channels(eth, "rths", RthsTask.needs)  # before the sensor is opened
     report = realtime.apply(cfg.realtime.priority, cfg.realtime.cpus, cfg.realtime.lock_memory)
 
     async def serve() -> dict:
@@ -67,11 +69,12 @@ def run(args: argparse.Namespace) -> int:
             record = args.record or (str(cfg.path(srv.record_dir) / f"serve-{args.task}-{time.strftime('%Y%m%d-%H%M%S')}.csv")
                                      if args.task == "rths" else None)
             server = RsiServer(eth, task, robot, cfg.limits, cycle_s, srv.watchdog_ms * 1e-3, srv.message)
-            runner = ServerRunner(server, host, port, [Recorder(record)] if record else [], device=srv.interface)
+            runner = ServerRunner(server, host, port, [Recorder(record)] if record else [], device=srv.interface,
+                                  handle_signals=True)
             bound = await runner.start()
             print(f"rthshil serve: task {args.task} on {host}:{bound}, robot {robot}, cycle {srv.cycle_ms:g} ms, "
                   f"SENTYPE {eth.sentype}, Ethernet config {eth.path}", file=sys.stderr, flush=True)
-            summary = await runner.run(args.duration, handle_signals=True)
+            summary = await runner.run(args.duration)
             summary["interrupted"] = summary["ended"] == "interrupted"
             summary["record"] = record
         finally:

@@ -213,8 +213,14 @@ class SenDecoder:
             if el is None:
                 continue
             if ch.attributes:
+                if ch.tag.startswith("DEF_Tech."):  # technology parameters sent to the controller
+                    raws = [el.get(a) for a in ch.attributes]
+                    if all(r is not None for r in raws):
+                        values[ch.tag] = tuple(_number(r, ch.type, f"{ch.tag}.{a}")  # type: ignore[misc]
+                                               for r, a in zip(raws, ch.attributes))
+                    continue
                 if ch.tag.startswith("DEF_"):
-                    continue  # runtime groups are never received
+                    continue  # the other runtime groups are never received
                 raw = el.get(ch.attributes[0])
                 if raw is not None:
                     values[ch.tag] = _number(raw, ch.type, ch.tag)

@@ -7,8 +7,11 @@ each ``<Rob>`` datagram; ``<RECEIVE>`` what it expects back in ``<Sen>``. Tags:
 * ``DEF_...`` are the runtime's own groups: ``DEF_RIst`` (actual Cartesian pose, attributes X Y
   Z A B C, mm and deg), ``DEF_RSol`` (set-point pose), ``DEF_AIPos``/``DEF_ASPos`` (axis
   angles A1..A6, deg), ``DEF_EIPos``/``DEF_ESPos`` (external axes E1..E6), ``DEF_MACur``/
-  ``DEF_MECur`` (motor currents), ``DEF_Delay`` (``<Delay D="n"/>``, late packets) and
-  ``DEF_EStr`` (a message string, ``<EStr>``).
+  ``DEF_MECur`` (motor currents), ``DEF_Delay`` (``<Delay D="n"/>``, late packets),
+  ``DEF_EStr`` (a message string, ``<EStr>``) and the technology parameters ``DEF_Tech.Cn``
+  (main run) and ``DEF_Tech.Tn`` (advance run), n = 1..10: group n is ten attributes of one
+  ``<Tech>`` element, ``Cn1`` .. ``Cn10`` (group 1: ``C11`` .. ``C110``). KUKA's example config
+  has ``DEF_Tech.C1`` in SEND and ``DEF_Tech.T2`` in RECEIVE.
 * A dotted user tag ``Name.attr`` is attribute ``attr`` of element ``Name`` (``RKorr.Z``,
   ``Digout.o1``); an undotted user tag is a text element (``<Stop>0</Stop>``).
 
@@ -38,6 +41,10 @@ DEF_GROUPS: dict[str, tuple[str, ...]] = {
     "MECur": ("E1", "E2", "E3", "E4", "E5", "E6"),
     "Delay": ("D",),
     "EStr": (),
+}
+# DEF_Tech.C1 .. C10 and T1 .. T10: ten attributes of <Tech> each
+TECH_GROUPS: dict[str, tuple[str, ...]] = {
+    f"Tech.{kind}{n}": tuple(f"{kind}{n}{i}" for i in range(1, 11)) for kind in "CT" for n in range(1, 11)
 }
 MAX_CHANNELS = 64
 
@@ -149,9 +156,13 @@ def _channels(root: etree._Element, part: str, where: str) -> tuple[Channel, ...
         seen.add(tag)
         if tag.startswith("DEF_"):
             name = tag[4:]
-            if name not in DEF_GROUPS:
-                raise ConfigError(f"{line}: unknown runtime tag {tag} (known: DEF_{', DEF_'.join(DEF_GROUPS)})")
-            element, attrs = name, DEF_GROUPS[name]
+            if name in TECH_GROUPS:
+                element, attrs = "Tech", TECH_GROUPS[name]
+            elif name in DEF_GROUPS:
+                element, attrs = name, DEF_GROUPS[name]
+            else:
+                raise ConfigError(f"{line}: unknown runtime tag {tag} (known: DEF_{', DEF_'.join(DEF_GROUPS)}, "
+                                  "DEF_Tech.C1..C10, DEF_Tech.T1..T10)")
         elif "." in tag:
             element, _, attr = tag.partition(".")
             attrs = (attr,)

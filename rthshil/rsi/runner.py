@@ -32,7 +32,7 @@ TICK_S = 0.05
 class ServerRunner:
     def __init__(self, server: RsiServer, host: str = "127.0.0.1", port: int = 0,
                  listeners: Iterable[Listener] = (), status_every_s: float = 1.0, status_log: bool = True,
-                 device: str = ""):
+                 device: str = "", handle_signals: bool = False):
         self.server = server
         self.host, self.port = host, port
         self.device = device
@@ -45,6 +45,8 @@ class ServerRunner:
         self.listener_errors = 0
         self.ended: str | None = None
         self._interrupt = asyncio.Event()
+        self.handle_signals = handle_signals  # SIGINT/SIGTERM end the run with a summary, from start() on
+        self._signals: list[int] = []
 
     def add_listener(self, listener: Listener) -> None:
         self.listeners.append(listener)
@@ -53,9 +55,26 @@ class ServerRunner:
         """Bind the endpoint (port 0: an ephemeral one); returns the port. A port in use or an
         address that is not this host's is a :class:`ConfigError` naming it."""
         if self.transport is None:
+            self._install_signals()
             await self._bind()
             self.server.freeze()  # before the first datagram
         return self.port
+
+    def _install_signals(self) -> None:
+        if self.handle_signals and not self._signals:
+            loop = asyncio.get_running_loop()
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                try:
+                    loop.add_signal_handler(sig, self.interrupt)
+                    self._signals.append(sig)
+                except (NotImplementedError, RuntimeError):
+                    pass
+
+    def _remove_signals(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in self._signals:
+            loop.remove_signal_handler(sig)
+        self._signals.clear()
 
     async def _bind(self) -> None:
         loop = asyncio.get_running_loop()
@@ -96,20 +115,14 @@ class ServerRunner:
         self._interrupt.set()
 
     async def run(self, duration_s: float | None = None, stop_when: Callable[[], bool] | None = None,
-                  stop_when_finished: bool = True, stop_grace_s: float = 0.3, handle_signals: bool = False) -> dict:
+                  stop_when_finished: bool = True, stop_grace_s: float = 0.3, handle_signals: bool | None = None) -> dict:
         """Serve until the task finishes (then ``stop_grace_s`` of Stop replies, so that the
         controller's RSI_MOVECORR returns normally), ``duration_s`` passes, ``stop_when()`` is
         true, or an interrupt; returns the summary."""
         server = self.server
-        loop = asyncio.get_running_loop()
-        signals: list[int] = []
-        if handle_signals:
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                try:
-                    loop.add_signal_handler(sig, self.interrupt)
-                    signals.append(sig)
-                except (NotImplementedError, RuntimeError):
-                    pass
+        if handle_signals is not None:
+            self.handle_signals = handle_signals
+        self._install_signals()
         try:
             await self.start()
             t0 = time.monotonic()
@@ -155,8 +168,7 @@ class ServerRunner:
             self.ended = "cancelled"
             raise
         finally:
-            for sig in signals:
-                loop.remove_signal_handler(sig)
+            self._remove_signals()
             self.close()
         return self.summary()
 

@@ -47,6 +47,8 @@ log = logging.getLogger("rthshil.server")
 STEP_CHECK_AFTER = 25
 # consecutive datagrams on a new IPOC clock before the server believes it (a new session)
 RESYNC_AFTER = 5
+# datagrams over which a session agrees whether its IPOC counts milliseconds or cycles
+ESTABLISH_AFTER = 4
 
 
 @dataclass(frozen=True)
@@ -107,6 +109,18 @@ class Counters:
     hot_path_errors: int = 0  # exceptions caught on the hot path (counted; the first is kept)
 
 
+def require_channels(config: EthernetConfig, task: str, needs) -> None:
+    """A task that needs a correction channel the config does not receive refuses to start,
+    naming the element to add: never a silent run that moves nothing."""
+    tags = config.receive_tags()
+    missing = [t for t in needs if t not in tags]
+    if missing:
+        rows = "; ".join(f'<ELEMENT TAG="{t}" TYPE="DOUBLE" INDX="{"XYZABC".index(t[-1]) + 1}" HOLDON="1" />'
+                         for t in missing)
+        raise ConfigError(f"the {task} task corrects through {', '.join(missing)}, which the RECEIVE part of "
+                          f"{config.path} does not list: add {rows} (and wire it to POSCORR in the signal flow)")
+
+
 def resolve_robot(host: str | None) -> str | None:
     """The robot's IPv4/IPv6 address for ``host`` (a name is resolved once, at start)."""
     if host is None:
@@ -159,8 +173,7 @@ class RsiServer(asyncio.DatagramProtocol):
             self._values[self._msg_slot] = message
         if self._stop_slot is not None:
             self._values[self._stop_slot] = False
-        if not self._corr_slots:
-            log.warning("%s: RECEIVE has no RKorr.X..C: corrections cannot be sent", config.path)
+        require_channels(config, task.name, getattr(task, "needs", ()))
         self._max_step_mm_per_cycle = limits.max_speed_mm_s * cycle_s
         self.reset_session()
         self.stop = False
@@ -180,6 +193,8 @@ class RsiServer(asyncio.DatagramProtocol):
         self._applied: tuple[float, ...] | None = None
         self._jump_last: int | None = None
         self._jump_run = 0
+        self._unit: int | None = None  # IPOC units per cycle, once agreed with the stream
+        self._est: list[int] = []
 
     # -- asyncio ---------------------------------------------------------------------------------
     def connection_made(self, transport) -> None:  # type: ignore[override]
@@ -225,7 +240,10 @@ class RsiServer(asyncio.DatagramProtocol):
                 c.stale_ipoc += 1
                 flags |= FLAG_STALE
             else:
-                cycles, rem = divmod(d, self.ipoc_step)
+                unit = self._unit or self.ipoc_step
+                if self._unit is None:
+                    unit = self._establish(d)
+                cycles, rem = divmod(d, unit)
                 if rem or cycles > self.limits.max_catch_up_cycles:
                     if not self._ipoc_jump(ipoc):
                         return  # rejected: not a whole number of cycles, or too far to integrate through
@@ -243,7 +261,7 @@ class RsiServer(asyncio.DatagramProtocol):
             self._jump_run = 0
             self.last_ipoc = ipoc
             self.last_arrival = t_arrival
-            self.robot_time = (ipoc - self.ipoc0) / self.ipoc_step * self.cycle_s  # type: ignore[operator]
+            self.robot_time = (ipoc - self.ipoc0) / (self._unit or self.ipoc_step) * self.cycle_s  # type: ignore[operator]
             corr = ZERO
             if not self.stop:
                 try:
@@ -278,6 +296,21 @@ class RsiServer(asyncio.DatagramProtocol):
         self.ring.put((ipoc, self.robot_time, *self.task.record_row(), lat * 1e-3, flags))
 
     # -- the robot's clock -------------------------------------------------------------------------
+    def _establish(self, d: int) -> int:
+        """The IPOC units per cycle, agreed over the session's first datagrams: a KR C4 counts
+        milliseconds (the configured step); a stream that advances by exactly 1 every datagram
+        counts cycles (the ROS and other simulators), and is run on the configured cycle time,
+        said in the summary (``ipoc_counts``). Never decided by one datagram."""
+        if d == 1 and self.ipoc_step != 1:
+            self._est.append(1)
+            unit = 1
+        else:
+            self._est.append(d)
+            unit = self.ipoc_step
+        if len(self._est) >= ESTABLISH_AFTER:
+            self._unit = 1 if all(x == 1 for x in self._est) else self.ipoc_step
+        return unit
+
     def _vote_step(self, ipoc: int) -> None:
         """The step the stream shows most over its first datagrams, against the configured one."""
         if self._seen_last is not None and self._seen < STEP_CHECK_AFTER:
@@ -288,7 +321,10 @@ class RsiServer(asyncio.DatagramProtocol):
         self._seen += 1
         if self._seen == STEP_CHECK_AFTER and self._step_votes:
             self.stream_step = max(self._step_votes, key=self._step_votes.__getitem__)
-            if self.stream_step != self.ipoc_step and not self.fault:
+            if self.stream_step == 1 and self._unit == 1:
+                log.info("the robot's IPOC counts cycles, not ms: %g ms per step from [server] cycle_ms",
+                         self.cycle_s * 1e3)
+            elif self.stream_step != self.ipoc_step and not self.fault:
                 self.fault = (f"the robot's IPOC advances by {self.stream_step} per datagram, but the configured "
                               f"cycle is {self.cycle_s * 1e3:g} ms (IPOC step {self.ipoc_step}): set [server] "
                               "cycle_ms to the RSI_ON cycle (4 for #IPO_FAST, 12 for #IPO)")
@@ -447,6 +483,7 @@ class RsiServer(asyncio.DatagramProtocol):
             "clipped": c.clipped, "stop_replies": c.stops, "watchdog_trips": c.watchdog, "resyncs": c.resyncs,
             "hot_path_errors": c.hot_path_errors, "first_hot_path_error": self.first_error,
             "ipoc_step": self.ipoc_step, "stream_ipoc_step": self.stream_step,
+            "ipoc_counts": "cycles" if self._unit == 1 and self.ipoc_step != 1 else "ms",
             "record_overruns": self.ring.overruns, "robot": self.robot_host, "peer": list(self.peer or ()) or None,
             "kernel_filtered_sessions": c.connects,
             "fault": self.any_fault, "link_hint": self.link_hint(), "latency": self.latency.percentiles(),

@@ -66,6 +66,7 @@ class Task(Protocol):
 
 class HoldTask:
     name = "hold"
+    needs: tuple[str, ...] = ()  # RECEIVE tags the task cannot work without (zero needs none)
 
     def __init__(self, duration_s: float | None = None):
         self.duration = duration_s
@@ -107,6 +108,7 @@ class SineTask:
 
     def __init__(self, settings: SineSettings = SineSettings()):
         self.s = settings
+        self.needs = tuple(f"RKorr.{a}" for a, amp in zip("XYZ", settings.amplitude_mm) if amp)
         self.finished = False
         self.fault: str | None = None
         self.commanded: list[tuple[float, float, float, float]] = []  # (t_robot, X, Y, Z) mm
@@ -186,6 +188,7 @@ class RthsTask:
     """
 
     name = "rths"
+    needs = ("RKorr.Z",)  # the interface moves along the Base frame's Z
 
     def __init__(self, scenario: Scenario, sensor: ForceSource, trials: int = 20, settle_s: float = 1.0,
                  return_s: float = 2.0, force: ForceChannel = ForceChannel(), command_limit_m: float = 0.05,

@@ -1,0 +1,148 @@
+"""Interoperability with the RSI configs and peers labs already run (test peers written here from
+the RSI formats, not with rthshil's codec)."""
+
+import asyncio
+import json
+import re
+import socket
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from rthshil.config import ConfigError
+from rthshil.rsi.ethernet import load_ethernet_config
+from rthshil.rsi.runner import ServerRunner
+from rthshil.rsi.server import RsiServer
+from rthshil.rsi.tasks import HoldTask
+
+from .conftest import DATA
+
+KUKA = DATA / "kuka_example_ethernet.xml"
+
+
+def _tech(kind, n, value="0.0", spacing=" "):
+    return "<Tech" + "".join(f'{spacing}{kind}{n}{i}="{value}"' for i in range(1, 11)) + "/>"
+
+
+def test_kukas_example_config_with_technology_parameters_loads():
+    cfg = load_ethernet_config(KUKA)
+    tech = [c for c in cfg.send if c.element == "Tech"]
+    assert tech[0].attributes == tuple(f"C1{i}" for i in range(1, 11))  # C11 .. C110
+    assert [c.tag for c in cfg.receive if c.element == "Tech"] == ["DEF_Tech.T2"]
+
+
+def test_an_unknown_runtime_tag_names_its_line(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text(KUKA.read_text().replace("DEF_Tech.C1", "DEF_Tech.C11"))
+    with pytest.raises(ConfigError, match=r"bad\.xml:\d+: unknown runtime tag DEF_Tech\.C11"):
+        load_ethernet_config(bad)
+
+
+def _controller(port, n, stop, replies):
+    """A KR C4 as the RSI manual shows its datagram: every SEND group, Tech with odd spacing."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(0.5)
+    for k in range(n):
+        if stop.is_set():
+            break
+        ipoc = 4000 + 4 * k
+        msg = ('<Rob Type="KUKA">\r\n<RIst X="1200.0" Y="0.0" Z="900.0" A="0.0" B="180.0" C="0.0"/>'
+               '<RSol X="1200.0" Y="0.0" Z="900.0" A="0.0" B="180.0" C="0.0"/>'
+               '<AIPos A1="0.0" A2="-90.0" A3="90.0" A4="0.0" A5="0.0" A6="0.0"/>'
+               '<ASPos A1="0.0" A2="-90.0" A3="90.0" A4="0.0" A5="0.0" A6="0.0"/>'
+               '<EIPos E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
+               '<ESPos E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
+               '<MACur A1="0.1" A2="0.2" A3="0.3" A4="0.0" A5="0.0" A6="0.0"/>'
+               '<MECur E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
+               '<Delay D="0"/>' + _tech("C", 1, "0.00000", "  ") +
+               '<DiL>0</DiL><Digout o1="0" o2="0" o3="0"/><Source1>0.0</Source1><OvPro R="100"/>'
+               f'<IPOC>{ipoc}</IPOC></Rob>')
+        s.sendto(msg.encode(), ("127.0.0.1", port))
+        try:
+            replies.append((ipoc, s.recv(4096).decode()))
+        except socket.timeout:
+            pass
+    s.close()
+
+
+async def test_serve_answers_kukas_example_datagram_with_its_tech_group():
+    cfg = load_ethernet_config(KUKA)
+    runner = ServerRunner(RsiServer(cfg, HoldTask(), "127.0.0.1"), "127.0.0.1", 0, status_log=False)
+    port = await runner.start()
+    stop, replies = threading.Event(), []
+    robot = asyncio.create_task(asyncio.to_thread(_controller, port, 100, stop, replies))
+    summary = await runner.run(stop_when=lambda: robot.done(), stop_when_finished=False)
+    assert summary["rejected"] == {} and summary["replies"] == 100 == len(replies)
+    ipoc, reply = replies[-1]
+    assert re.fullmatch(r'<Sen Type="ImFree">.*<IPOC>(\d+)</IPOC></Sen>', reply).group(1) == str(ipoc)
+    tech = re.search(r"<Tech ([^/]*)/>", reply).group(1)
+    assert re.findall(r'(T2\d+)="', tech) == [f"T2{i}" for i in range(1, 11)]
+    assert re.search(r'<RKorr X="0.0000" Y="0.0000" Z="0.0000"', reply)
+
+
+def test_the_emulator_speaks_kukas_example_config_and_reports_a_running_program():
+    # a peer written from the formats: reads the emulator's <Rob>, answers with every RECEIVE element
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(5.0)
+    port = s.getsockname()[1]
+    emu = subprocess.Popen([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--ethernet-config",
+                            str(KUKA), "--duration", "1", "--json", "-"], stdout=subprocess.PIPE,
+                           stderr=subprocess.DEVNULL, text=True)
+    seen = []
+    try:
+        while True:
+            try:
+                data, addr = s.recvfrom(4096)
+            except socket.timeout:
+                break
+            text = data.decode()
+            ipoc = re.search(r"<IPOC>(\d+)</IPOC>", text).group(1)
+            seen.append(text)
+            s.sendto((f'<Sen Type="ImFree"><EStr>peer</EStr><RKorr X="0.0" Y="0.0" Z="0.5" A="0.0" B="0.0" C="0.0"/>'
+                      f'<DiO>0</DiO><FREE>0.0</FREE>{_tech("T", 2)}<Stop>0</Stop><IPOC>{ipoc}</IPOC></Sen>').encode(),
+                     addr)
+            if emu.poll() is not None:
+                break
+    finally:
+        s.close()
+    summary = json.loads(emu.communicate(timeout=20)[0])
+    # every reply accepted (timing is not the point here: the machine may be busy)
+    assert summary["counters"]["rejected_replies"] == 0 and summary["counters"]["matched"] >= 0.5 * summary["cycles"]
+    last = seen[-1]
+    tech = re.search(r"<Tech ([^/]*)/>", last).group(1)
+    assert re.findall(r'(C1\d+)="', tech) == [f"C1{i}" for i in range(1, 11)]
+    assert re.search(r'<OvPro R="100', last)  # a program in RSI_MOVECORR runs at 100 % override
+    for element in ("RIst", "RSol", "AIPos", "ASPos", "EIPos", "ESPos", "MACur", "MECur", "Delay"):
+        assert f"<{element} " in last, element
+    z = float(re.search(r'<RSol [^>]*Z="([-0-9.]+)"', last).group(1))
+    assert z == pytest.approx(900.5, abs=1e-3)  # the peer's RKorr Z 0.5 mm is in force
+
+
+def test_doctor_reads_kukas_example_config(tmp_path, capsys):
+    from rthshil.cli import main
+
+    cell = tmp_path / "cell.toml"
+    cell.write_text(f'[server]\nethernet_config = "{KUKA}"\n')
+    main(["doctor", "--config", str(cell), "--offline"])
+    out = capsys.readouterr().out
+    assert "unknown runtime tag" not in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize("task", ["sine", "rths"])
+def test_a_task_without_its_correction_channel_refuses_to_start_naming_the_element(tmp_path, task):
+    from rthshil.rsi.ethernet import default_config_path
+
+    ak = tmp_path / "ak_only.xml"
+    text = default_config_path().read_text()
+    for axis, n in zip("XYZABC", range(1, 7)):
+        text = text.replace(f'TAG="RKorr.{axis}"', f'TAG="AK.A{n}"')
+    ak.write_text(text)
+    proc = subprocess.run([sys.executable, "-m", "rthshil", "serve", "--task", task, "--ethernet-config", str(ak),
+                           "--listen", "127.0.0.1:0", "--can", "virtual:none", "--duration", "1"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert f"the {task} task corrects through" in proc.stderr and '<ELEMENT TAG="RKorr.Z"' in proc.stderr
