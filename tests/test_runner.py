@@ -95,3 +95,23 @@ async def test_interrupt_ends_the_run_with_a_summary():
     asyncio.get_running_loop().call_later(0.2, runner.interrupt)
     summary = await runner.run(duration_s=30)
     assert summary["ended"] == "interrupted" and gc.isenabled()
+
+
+async def test_a_starved_host_is_counted_and_a_silent_robot_still_trips_the_watchdog_once():
+    server = RsiServer(ETH, HoldTask(), "127.0.0.1", watchdog_s=0.1)
+    runner = ServerRunner(server, status_log=False)
+    port = await runner.start()
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    loop = asyncio.get_running_loop()
+
+    def starve():  # the event loop is blocked for 300 ms right after a datagram
+        s.sendto(MSG.format(ipoc=1000).encode(), ("127.0.0.1", port))
+        time.sleep(0.3)
+
+    loop.call_later(0.1, starve)
+    summary = await runner.run(duration_s=0.8)
+    s.close()
+    assert summary["starved_ticks"] >= 1  # the late tick did not judge the robot
+    # the next tick, on time, sees the robot really silent: the watchdog trips, once
+    assert summary["watchdog_trips"] == 1

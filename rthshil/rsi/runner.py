@@ -135,9 +135,10 @@ class ServerRunner:
             while True:
                 await asyncio.sleep(tick)  # no wait_for: its timeout raises, and with GC frozen each raise leaks
                 now = time.monotonic()
-                if now - last_tick > tick + server.watchdog_s:
-                    # the host starved this process: datagrams may be waiting in the socket, so
-                    # the watchdog judges the robot at the next tick, when they have been read
+                if now - last_tick > tick + server.watchdog_s / 4:
+                    # this tick came late: the host starved this process (and, in a loopback, the
+                    # emulator in it). Datagrams may be waiting in the socket, so the watchdog
+                    # judges the robot at the next tick, once they have been read
                     self.starved_ticks += 1
                 elif server.check_watchdog(now) or server.counters.resyncs != resyncs:
                     resyncs = server.counters.resyncs
