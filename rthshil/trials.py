@@ -92,7 +92,7 @@ class TrialDriver:
         self.results: list[TrialResult] = []
         self.first_record: TrialRecord | None = None
         self.last_record: TrialRecord | None = None
-        self.row: tuple[float, ...] | None = None  # (phase, trial, k, z, zad, z'meas, F', Fd) of the last trial cycle
+        self._row_k: int | None = None  # the last call's trial cycle, None outside a trial
         self._in_phase = 0  # cycles spent in the present phase
         self._p_start = 0.0
         self._command = loop.z0
@@ -104,6 +104,16 @@ class TrialDriver:
     @property
     def finished(self) -> bool:
         return self.phase == "done"
+
+    @property
+    def row(self) -> tuple[float, ...] | None:
+        """``(phase, trial, k, z, zad, z'meas, F', Fd)`` of the last call's trial cycle (made on
+        demand: the virtual experiment never asks), None if the call was outside a trial."""
+        k = self._row_k
+        if k is None:
+            return None
+        _, z, zad, zm, f, fd = self._row_record.row(k)
+        return (PHASE_CODES["trial"], self.trial, k, z, zad, zm, f, fd)
 
     @property
     def command(self) -> float:
@@ -135,7 +145,7 @@ class TrialDriver:
         steps since the last cycle, the cycles since the last call. Returns the command (m,
         interface coordinates: ``z0`` is the start). ``ready`` False holds the settle phase
         (the next trial starts only when the sensor delivers)."""
-        self.row = None
+        self._row_k = None
         if self.phase == "settle":
             if self._in_phase < self.settle_cycles or not ready:
                 self._in_phase += cycles
@@ -173,9 +183,8 @@ class TrialDriver:
         loop = self.loop
         z_meas = self.z0 + (position_m - self._p_start)
         zad = loop.cycle(z_meas, forces)
-        k = loop.record.cycles_done - 1
-        _, z, zad_k, zm, f, fd = loop.record.row(k)
-        self.row = (PHASE_CODES["trial"], self.trial, k, z, zad_k, zm, f, fd)
+        self._row_k = loop.record.cycles_done - 1
+        self._row_record = loop.record
         self._command = zad
         if not abs(loop.numerical.z - self.z0) < self.divergence_limit:  # diverged (or NaN)
             self.abort_trial(f"diverged: the numerical interface left z0 +- {self.divergence_limit:g} m")

@@ -99,14 +99,15 @@ class VirtualExperiment:
         """One trial from rest at the start: the driver's next trial against the reset plant."""
         plant, every = self.plant, self.scenario.solver.command_every
         plant.reset()
+        spec, step = plant.specimen, plant.step
         forces = [0.0] * every
         zad = driver.cycle(plant.measured(0.0)[0], ())
         plant.command(0.0, (zad,))
         while driver.phase == "trial":
             try:
                 for j in range(every):
-                    forces[j] = plant.force  # ideal sensor, sampled at the step's start
-                    plant.step()
+                    forces[j] = spec.force  # ideal sensor, sampled at the step's start
+                    step()
             except LimitViolation as exc:  # the robot cannot go there: end the trial, say why
                 self.fault = str(exc)
                 driver.abort_trial(self.fault)
