@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from rthshil.plant import DEFAULT_START_MM, CartesianMotion, ForceHistory, Plant, kuka_abc_deg
+from rthshil.plant import DEFAULT_START_MM, CartesianMotion, ForceHistory, JointMotion, Plant, kuka_abc_deg
 from rthshil.scenario import Scenario
 from rthshil.specimen import Specimen
 
@@ -57,9 +57,11 @@ class Cell:
         """Simulated up to here (s)."""
         return self.plant.t
 
-    def push_correction(self, t: float, offset_mm: tuple[float, float, float]) -> None:
-        """The correction in force for the datagram at time ``t`` (after limits and mode)."""
-        self.plant.command(t, [v * 1e-3 for v in offset_mm])
+    def push_correction(self, t: float, correction: tuple[float, ...]) -> None:
+        """The correction in force for the datagram at time ``t`` (after limits and mode): a
+        Cartesian offset (mm, X Y Z), or with axis corrections six joint offsets (deg)."""
+        scale = math.pi / 180.0 if isinstance(self.robot, JointMotion) else 1e-3
+        self.plant.command(t, [v * scale for v in correction])
         self.t_last_correction = t
 
     def horizon(self) -> float:

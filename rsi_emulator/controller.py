@@ -36,6 +36,21 @@ class PosCorrMon:
     max_rot_deg: float = 6.0
 
 
+@dataclass(frozen=True)
+class AxisCorr:
+    """The AXISCORR object's limits on the axis correction (deg, per axis A1..A6)."""
+
+    lower_deg: tuple[float, ...] = (-10.0,) * 6
+    upper_deg: tuple[float, ...] = (10.0,) * 6
+
+
+@dataclass(frozen=True)
+class AxisCorrMon:
+    """AXISCORRMON: a wanted axis correction beyond this (deg, per axis) stops RSI."""
+
+    max_deg: tuple[float, ...] = (12.0,) * 6
+
+
 class RsiStopped(Exception):
     """RSI has stopped; ``message`` is what the pendant would show, ``error`` if it is a fault."""
 
@@ -46,12 +61,18 @@ class RsiStopped(Exception):
 
 
 AXES = ("X", "Y", "Z", "A", "B", "C")
+JOINTS = ("A1", "A2", "A3", "A4", "A5", "A6")
+
+
+def correction_space(config: EthernetConfig) -> str:
+    return config.correction_space()
 
 
 class RsiController:
     def __init__(self, config: EthernetConfig, mode: str = "absolute", timeout: int = 100,
                  timeout_mode: str = "consecutive", poscorr: PosCorr = PosCorr(),
-                 monitor: PosCorrMon = PosCorrMon()):
+                 monitor: PosCorrMon = PosCorrMon(), axiscorr: AxisCorr = AxisCorr(),
+                 axismon: AxisCorrMon = AxisCorrMon()):
         if mode not in ("absolute", "relative"):
             raise ValueError("correction mode must be absolute or relative")
         if timeout_mode not in ("consecutive", "cumulative"):
@@ -63,7 +84,9 @@ class RsiController:
         self.monitor = monitor
         self.holdon = {c.tag: c.holdon for c in config.receive}
         self.held: dict[str, float | str] = {c.tag: 0.0 for c in config.receive}
-        self.corr_tags = [f"RKorr.{a}" for a in AXES]
+        self.space = correction_space(config)
+        self.axiscorr, self.axismon = axiscorr, axismon
+        self.corr_tags = [f"AK.{a}" for a in JOINTS] if self.space == "axis" else [f"RKorr.{a}" for a in AXES]
         self.late_total = 0  # the Delay the controller reports
         self.late_run = 0
         self.good = 0
@@ -97,6 +120,8 @@ class RsiController:
             self._stop("RSI stopped by the sensor's Stop signal", error=False)
         step = [float(self.held.get(t, 0.0)) for t in self.corr_tags]
         wanted = step if self.mode == "absolute" else [a + b for a, b in zip(self.total, step)]
+        if self.space == "axis":
+            return self._axes(wanted)
         mon = self.monitor
         trans = math.sqrt(wanted[0] ** 2 + wanted[1] ** 2 + wanted[2] ** 2)
         if trans > mon.max_trans_mm:
@@ -111,6 +136,17 @@ class RsiController:
             wanted[i] = min(pc.upper_mm[i], max(pc.lower_mm[i], wanted[i]))
         for i in range(3, 6):
             wanted[i] = min(pc.max_rot_deg, max(-pc.max_rot_deg, wanted[i]))
+        self.total = wanted
+        return tuple(wanted)
+
+    def _axes(self, wanted: list[float]) -> tuple[float, ...]:
+        """AXISCORRMON, then the AXISCORR limits, on the axis correction (deg)."""
+        for i, v in enumerate(wanted):
+            if abs(v) > self.axismon.max_deg[i]:
+                self._stop(f"KSS26xxx AXISCORRMON: axis {JOINTS[i]} correction exceeded ({v:.3f} deg, "
+                           f"max {self.axismon.max_deg[i]:g} deg)", error=True)
+        lim = self.axiscorr
+        wanted = [min(lim.upper_deg[i], max(lim.lower_deg[i], v)) for i, v in enumerate(wanted)]
         self.total = wanted
         return tuple(wanted)
 

@@ -25,7 +25,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from rthshil.plant import CartesianMotion
+from rthshil.plant import CartesianMotion, JointMotion
 from rthshil.rsi.codec import Rejected, RobEncoder, SenDecoder
 from rthshil.rsi.cycle import DEFAULT_CYCLE_MS, check_cycle_ms
 from rthshil.rsi.ethernet import EthernetConfig
@@ -33,7 +33,7 @@ from rthshil.scenario import Scenario
 from rthshil.stats import Histogram
 
 from .cell import Cell
-from .controller import PosCorr, PosCorrMon, RsiController, RsiStopped
+from .controller import AxisCorr, AxisCorrMon, PosCorr, PosCorrMon, RsiController, RsiStopped, correction_space
 
 log = logging.getLogger("rsi_emulator")
 
@@ -58,6 +58,8 @@ class EmulatorSettings:
     duration_s: float | None = None
     poscorr: PosCorr = field(default_factory=PosCorr)
     monitor: PosCorrMon = field(default_factory=PosCorrMon)
+    axiscorr: AxisCorr = field(default_factory=AxisCorr)
+    axismon: AxisCorrMon = field(default_factory=AxisCorrMon)
     seed: int = 1
     status_every_s: float = 1.0
     precise_timing: bool = False  # spin the last 1.5 ms to each deadline (asyncio sleeps wake up to 1 ms late)
@@ -85,9 +87,13 @@ class Emulator(asyncio.DatagramProtocol):
         self.s = s
         self.cycle = s.cycle_ms * 1e-3
         self.ipoc_step = s.ipoc_step if s.ipoc_step is not None else round(s.cycle_ms)
-        self.robot = CartesianMotion(s.actuator, options=s.actuator_options, command_period_s=self.cycle)
+        self.space = correction_space(config)  # RKorr (Cartesian) or AK (axis) corrections
+        motion = JointMotion if self.space == "axis" else CartesianMotion
+        self.robot = motion(s.actuator, options=s.actuator_options, command_period_s=self.cycle)
+        self._q0_deg = self.robot.joints_deg()  # the axis angles at RSI_ON
         self.cell = Cell(self.robot, s.pre_delay_ms * 1e-3, s.post_delay_ms * 1e-3, self.cycle, scenario)
-        self.controller = RsiController(config, s.correction, s.timeout, s.timeout_mode, s.poscorr, s.monitor)
+        self.controller = RsiController(config, s.correction, s.timeout, s.timeout_mode, s.poscorr, s.monitor,
+                                        s.axiscorr, s.axismon)
         self.encoder = RobEncoder(config)
         self.decoder = SenDecoder(config)
         self._slots = {name: i for i, name in enumerate(self.encoder.slots)}
@@ -155,23 +161,28 @@ class Emulator(asyncio.DatagramProtocol):
 
     # -- the controller's cycle --------------------------------------------------------------------
     def build(self, ipoc: int, t: float, correction: tuple[float, ...]) -> bytes:
+        """The <Rob> datagram at time ``t``: RIst from the post-delayed flange, RSol and ASPos the
+        set-points (the RSI_ON pose plus the correction in force: Cartesian with RKorr, axis
+        angles with AK), AIPos the actual joints."""
         start = self.robot.start_mm
         meas = self.cell.measured_offset_mm(t)
+        axis = self.space == "axis"
         v, sl = self._values, self._slots
-        for i, axis in enumerate("XYZ"):
-            if f"RIst.{axis}" in sl:
-                v[sl[f"RIst.{axis}"]] = start[i] + meas[i]
-            if f"RSol.{axis}" in sl:
-                v[sl[f"RSol.{axis}"]] = start[i] + correction[i]
-        for i, axis in enumerate("ABC"):
+        for i, name in enumerate("XYZ"):
+            if f"RIst.{name}" in sl:
+                v[sl[f"RIst.{name}"]] = start[i] + meas[i]
+            if f"RSol.{name}" in sl:
+                v[sl[f"RSol.{name}"]] = start[i] + (0.0 if axis else correction[i])
+        for i, name in enumerate("ABC"):
             for grp in ("RIst", "RSol"):
-                if f"{grp}.{axis}" in sl:
-                    v[sl[f"{grp}.{axis}"]] = start[3 + i] + (correction[3 + i] if grp == "RSol" else 0.0)
+                if f"{grp}.{name}" in sl:
+                    v[sl[f"{grp}.{name}"]] = start[3 + i] + (correction[3 + i] if grp == "RSol" and not axis else 0.0)
         joints = self.robot.joints_deg()
         for i in range(6):
-            for grp in ("AIPos", "ASPos"):
-                if f"{grp}.A{i + 1}" in sl:
-                    v[sl[f"{grp}.A{i + 1}"]] = joints[i]
+            if f"AIPos.A{i + 1}" in sl:
+                v[sl[f"AIPos.A{i + 1}"]] = joints[i]
+            if f"ASPos.A{i + 1}" in sl:
+                v[sl[f"ASPos.A{i + 1}"]] = (self._q0_deg[i] + correction[i]) if axis else joints[i]
         if "Delay.D" in sl:
             v[sl["Delay.D"]] = self.controller.late_total
         return self.encoder.encode(ipoc, v)
@@ -212,14 +223,15 @@ class Emulator(asyncio.DatagramProtocol):
                     self.counters["matched"] += 1
                 prev = correction
                 correction = self.controller.end_cycle(reply)
-                step = max(abs(correction[0] - prev[0]), abs(correction[1] - prev[1]), abs(correction[2] - prev[2]))
+                n = 6 if self.space == "axis" else 3  # deg per joint, or mm
+                step = max(abs(correction[i] - prev[i]) for i in range(n))
                 if step > self.max_applied_step_mm:
                     self.max_applied_step_mm = step
                 if s.stall_ms > 0 and t >= next_stall:
                     next_stall += s.stall_every_s
                     time.sleep(s.stall_ms * 1e-3)  # the whole controller process stalls, deadlines run on
                 # 2. the cell: this correction is in force from the datagram it answers
-                self.cell.push_correction(t - self.cycle, correction[:3])
+                self.cell.push_correction(t - self.cycle, correction[:6] if self.space == "axis" else correction[:3])
                 self.cell.advance_to(t + self.cycle)
                 # 3. the next datagram
                 ipoc += self.ipoc_step

@@ -34,7 +34,7 @@ from rsi_emulator.emulator import Emulator, EmulatorSettings
 
 from .reference import reference_solution
 from .rsi.cycle import DEFAULT_CYCLE_MS
-from .rsi.ethernet import load_ethernet_config
+from .rsi.ethernet import default_config_path, load_ethernet_config
 from .rsi.listener import Listener
 from .rsi.recorder import Recorder
 from .rsi.runner import ServerRunner
@@ -112,9 +112,12 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
                        actuator_options: dict | None = None, record: str | None = None, settle_s: float = 0.5,
                        return_s: float = 1.0, progress=None, timeout: int = 100,
                        cycle_ms: float = DEFAULT_CYCLE_MS, force: ForceChannel | None = None,
-                       monitor: Callable[[RsiServer, Emulator], Listener] | None = None) -> LoopbackResult:
-    """``monitor(server, emulator)`` builds one more listener (``rthshil bench soak``'s)."""
-    eth = load_ethernet_config()
+                       monitor: Callable[[RsiServer, Emulator], Listener] | None = None,
+                       space: str = "cartesian") -> LoopbackResult:
+    """``monitor(server, emulator)`` builds one more listener (``rthshil bench soak``'s).
+    ``space="axis"``: the link carries axis corrections (AK), the PC turns the interface's
+    command into joint offsets by the arm's inverse kinematics, the emulator moves the joints."""
+    eth = load_ethernet_config(default_config_path(space))
     cycle_s = cycle_ms * 1e-3
     channel = f"rthshil-loopback-{next(_channels)}"
     bus, dev_bus = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
@@ -133,7 +136,8 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
         await sensor.tare(100)
         force = force or ForceChannel(component=2, offset_n=scenario.static_interface_force_n,
                                       fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=max(3, trials // 5))
-        task = RthsTask(scenario, sensor, trials, settle_s, return_s, force, cycle_s=cycle_s)
+        task = RthsTask(scenario, sensor, trials, settle_s, return_s, force, cycle_s=cycle_s, space=space,
+                        arm=actuator)
         server = RsiServer(eth, task, "127.0.0.1", cycle_s=cycle_s)
         marks = TrialMarks(task, server, emu, progress)
         listeners = [marks] + ([Recorder(record)] if record else []) + ([monitor(server, emu)] if monitor else [])

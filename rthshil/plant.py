@@ -38,9 +38,10 @@ DEFAULT_START_MM = (1200.0, 0.0, 900.0, 0.0, 180.0, 0.0)
 
 
 class Motion(Protocol):
-    """What moves the specimen: ``axes`` references in, ``axes`` positions out (m)."""
+    """What moves the specimen: ``axes`` references in (``rest`` at the start), positions out (m)."""
 
     axes: int
+    rest: tuple[float, ...]
 
     def reset(self) -> None: ...
 
@@ -72,6 +73,7 @@ class VerticalMotion:
         self.actuator = make_actuator(actuator, dt, **_options(actuator, options or {}, command_period_s))
         self.z0 = z0
         self.start = (z0,)
+        self.rest = (z0,)
         self.reset()
 
     def reset(self) -> None:
@@ -133,6 +135,7 @@ class CartesianMotion:
             self.axes_models = [make_actuator(actuator, dt, **opts) for _ in range(3)]
             self.start_mm = DEFAULT_START_MM
         self.start = (0.0, 0.0, 0.0)
+        self.rest = (0.0,) * self.axes
         self.reset()
 
     def reset(self) -> None:
@@ -178,6 +181,26 @@ class CartesianMotion:
         return sum(getattr(a, "limit_violations", 0) for a in self.axes_models)
 
 
+class JointMotion(CartesianMotion):
+    """An arm moved by joint offsets (rad) from its start pose: what axis corrections (``AK``) do.
+
+    The references are six joint offsets; the positions, as for :class:`CartesianMotion`, the
+    flange offset (m) that forward kinematics gives, from which RIst and the specimen follow.
+    The joint limits clip (counted); the motion model tracks the joints directly.
+    """
+
+    axes = 6
+
+    def __init__(self, actuator: str, dt: float = 0.001, z0: float = 0.0, options: dict[str, Any] | None = None,
+                 command_period_s: float | None = None):
+        if not actuator_kind(actuator).arm:
+            raise ValueError(f"axis corrections move joints: '{actuator}' has none (use an arm: kr16, irb120)")
+        super().__init__(actuator, dt, z0, options, command_period_s)
+
+    def step(self, dt: float, reference: Sequence[float]) -> None:
+        self.arm.step_joints(dt, self.arm.q_start + np.asarray(reference, dtype=float))  # type: ignore[union-attr]
+
+
 class Plant:
     """Pre-delay, motion, specimen and post-delay, advanced 1 ms per :meth:`step`.
 
@@ -193,7 +216,7 @@ class Plant:
         self.dt = dt
         self.specimen = specimen
         self.pre = [TransportDelay(pre_delay_s, capacity) for _ in range(motion.axes)]
-        self.post = [TransportDelay(post_delay_s, capacity) for _ in range(motion.axes)]
+        self.post = [TransportDelay(post_delay_s, capacity) for _ in range(len(motion.positions()))]
         # one vertical axis (the virtual experiment): the same arithmetic without the per-axis
         # lists, a third of the cost of a 1 kHz step of the cheap actuators
         self._vertical = (motion.actuator, self.pre[0], self.post[0]) if isinstance(motion, VerticalMotion) else None
@@ -206,10 +229,9 @@ class Plant:
     def reset(self) -> None:
         """Everything at rest at the start; time 0."""
         self.motion.reset()
-        start = self.motion.positions()
-        for d, x in zip(self.pre, start):
+        for d, x in zip(self.pre, self.motion.rest):
             d.reset(x)
-        for d, x in zip(self.post, start):
+        for d, x in zip(self.post, self.motion.positions()):
             d.reset(x)
             d.push(0.0, x)
         if self.specimen is not None:

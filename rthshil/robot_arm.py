@@ -200,7 +200,11 @@ class ArmActuator(InterfaceMotion):
 
     def step_offset(self, dt: float, dx: float, dy: float, dz: float) -> None:
         """Track the flange offset (dx, dy, dz) m from the start pose for ``dt`` seconds."""
-        q_ref = self.joint_reference_offset(dx, dy, dz)
+        self.step_joints(dt, self.joint_reference_offset(dx, dy, dz))
+
+    def step_joints(self, dt: float, q_ref: np.ndarray) -> None:
+        """Track the joint reference ``q_ref`` (rad) for ``dt`` seconds: the joint limits clip it
+        (counted), the velocity limits bound it, the motion model follows it."""
         if not ((q_ref >= self.q_lo) & (q_ref <= self.q_hi)).all():
             self._violation("position", q_ref)
             q_ref = np.clip(q_ref, self.q_lo, self.q_hi)
@@ -264,3 +268,37 @@ class ArmActuator(InterfaceMotion):
             log.warning("%s: joint %s limit reached (%s); reference clipped", self.name, kind,
                         np.array2string(values, precision=3))
         self.limit_violations += 1
+
+
+class FlangeIK:
+    """Joint offsets (rad) that move an arm's flange by a Cartesian offset, orientation held.
+
+    The PC side of axis corrections (``AK``): the start is the robot's own joint angles at
+    RSI_ON (``ASPos`` of the session's first datagram), so the model's pose need not be the
+    cell's. Newton's method from the previous solution: one or two iterations per 4 ms cycle.
+    """
+
+    def __init__(self, name: str, q0_rad: np.ndarray):
+        self.model, self.fid = load_arm(name)
+        self.data = self.model.createData()
+        self.q0 = np.asarray(q0_rad, dtype=float).copy()
+        pin.framesForwardKinematics(self.model, self.data, self.q0)
+        pose = self.data.oMf[self.fid]
+        self.p0, self.r0 = pose.translation.copy(), pose.rotation.copy()
+        self.q = self.q0.copy()
+        self._e = np.zeros(6)
+
+    def offset(self, dx: float, dy: float, dz: float, tol_m: float = 1e-9) -> np.ndarray:
+        m, d, fid, e = self.model, self.data, self.fid, self._e
+        target = self.p0 + (dx, dy, dz)
+        q = self.q
+        for _ in range(20):
+            jac = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)  # also the frames' poses
+            pose = d.oMf[fid]
+            e[:3] = target - pose.translation
+            e[3:] = pin.log3(self.r0 @ pose.rotation.T)
+            if np.abs(e).max() < tol_m:
+                self.q = q
+                return q - self.q0
+            q = q + np.linalg.solve(jac + 1e-12 * np.eye(6), e)
+        raise LimitViolation(f"no inverse kinematics for a flange offset of ({dx:.4f}, {dy:.4f}, {dz:.4f}) m")

@@ -120,7 +120,13 @@ async def test_driver_reads_identity_tares_and_recovers_the_wrench():
         await sensor.tare(50)
         assert sensor.bias == pytest.approx(sim.offset, abs=1.0)
         load["w"] = WRENCH
-        s = await sensor.poll()
+        # the simulated sensor samples its load on its own thread: the first reply after a change
+        # may still carry the old load (seen once on a loaded machine), the next ones the new
+        for _ in range(50):
+            s = await sensor.poll()
+            if s.valid and np.allclose(s.wrench, WRENCH, atol=0.1):
+                break
+            await asyncio.sleep(0.005)
         assert s.valid and s.latency_s > 0
         assert np.allclose(s.wrench, WRENCH, atol=0.1)
         return s

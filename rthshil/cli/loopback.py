@@ -22,6 +22,8 @@ def add_parser(sub) -> None:
     add_cycle_arg(p)
     p.add_argument("--settle-s", type=float, default=0.5, help="rest at the start pose before each trial")
     p.add_argument("--return-s", type=float, default=1.0, help="return to the start pose after each trial")
+    p.add_argument("--space", default="cartesian", choices=("cartesian", "axis"),
+                   help="corrections over RSI: Cartesian RKorr, or axis corrections AK (an arm; IK on the PC)")
     p.add_argument("--can", default="virtual", help="virtual (in one process)")
     p.add_argument("--record", help="per-cycle CSV record of the server")
     p.add_argument("--json", help="result file ('-' for stdout)")
@@ -47,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
         if not getattr(args, name) >= 0:
             raise ConfigError(f"--{name.replace('_', '-')} must be zero or more seconds")
     opts = options_for(args.actuator, args) if is_arm(args.actuator) else {}
+    if args.space == "axis" and not is_arm(args.actuator):
+        raise ConfigError(f"--space axis moves joints: --actuator {args.actuator} has none (use kr16 or irb120)")
     if args.can and args.can != "virtual":
         raise ConfigError("this loopback runs in one process on python-can's virtual bus; for a kernel bus run "
                           "rthshil serve --task rths --can socketcan:vcan0 and rsi-emulator --can socketcan:vcan0")
@@ -63,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = asyncio.run(run_loopback(scenario, args.actuator, args.delay_ms, args.trials, opts, args.record,
                                           args.settle_s, args.return_s, None if args.quiet else print_progress,
-                                          cycle_ms=args.cycle_ms))
+                                          cycle_ms=args.cycle_ms, space=args.space))
     except LoopbackFault as exc:
         print(f"rthshil loopback: {exc}", file=sys.stderr)
         return 1

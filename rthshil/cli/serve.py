@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 
 from ..hostport import parse_host_port
 from .common import write_json
@@ -22,6 +23,7 @@ def add_parser(sub) -> None:
     p.add_argument("--can", help="INTERFACE:CHANNEL of the force sensor (rths), e.g. socketcan:can0")
     p.add_argument("--scenario", help="scenario of the rths task (default: the config's)")
     p.add_argument("--trials", type=int, help="trials of the rths task")
+    p.add_argument("--axes", help="sine: in joint space on these axes, e.g. A1 or A1,A3 (needs AK in RECEIVE)")
     p.add_argument("--json", help="summary file (default: stdout)")
     p.set_defaults(func=run)
 
@@ -47,8 +49,9 @@ def run(args: argparse.Namespace) -> int:
     host, port = parse_host_port(args.listen, eth.port, "--listen") if args.listen else (srv.listen, eth.port)
     robot = args.robot or srv.robot
     scenario = load_scenario(args.scenario or cfg.experiment.scenario) if args.task == "rths" else None
-    if args.task == "rths":
-        require_channels(eth, "rths", RthsTask.needs)  # before the sensor is opened
+    space = eth.correction_space()
+    if args.task == "rths":  # before the sensor is opened
+        require_channels(eth, "rths", RthsTask.AXIS_NEEDS if space == "axis" else RthsTask.needs)
     report = realtime.apply(cfg.realtime.priority, cfg.realtime.cpus, cfg.realtime.lock_memory)
 
     async def serve() -> dict:
@@ -56,7 +59,10 @@ def run(args: argparse.Namespace) -> int:
         if args.task == "hold":
             task = HoldTask(args.duration)
         elif args.task == "sine":
-            task = SineTask(cfg.sine)
+            sine = cfg.sine
+            if args.axes:
+                sine = replace(sine, axes=tuple(a.strip() for a in args.axes.split(",") if a.strip()))
+            task = SineTask(sine)
         else:
             sensor = open_force_source(cfg.sensor.vendor, cfg.sensor.spec(args.can))
         try:
@@ -65,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
                 if cfg.sensor.tare_samples:
                     await sensor.tare(cfg.sensor.tare_samples)
                 task = RthsTask(scenario, sensor, args.trials or cfg.experiment.trials, cfg.experiment.settle_s,
-                                cfg.experiment.return_s, cfg.sensor.force, cycle_s=cycle_s)
+                                cfg.experiment.return_s, cfg.sensor.force, cycle_s=cycle_s, space=space,
+                                arm=cfg.experiment.arm)
             record = args.record or (str(cfg.path(srv.record_dir) / f"serve-{args.task}-{time.strftime('%Y%m%d-%H%M%S')}.csv")
                                      if args.task == "rths" else None)
             server = RsiServer(eth, task, robot, cfg.limits, cycle_s, srv.watchdog_ms * 1e-3, srv.message)

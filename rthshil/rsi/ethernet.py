@@ -74,6 +74,14 @@ class EthernetConfig:
     def receive_tags(self) -> tuple[str, ...]:
         return tuple(c.tag for c in self.receive)
 
+    def correction_space(self) -> str:
+        """``axis`` when RECEIVE has axis corrections (AK) and no Cartesian ones (RKorr), else
+        ``cartesian``."""
+        tags = self.receive_tags()
+        if any(t.startswith("AK.") for t in tags) and not any(t.startswith("RKorr.") for t in tags):
+            return "axis"
+        return "cartesian"
+
     def send_elements(self) -> dict[str, Channel]:
         """SEND channels by XML element (dotted user tags of one element merged)."""
         out: dict[str, Channel] = {}
@@ -91,9 +99,11 @@ _SAFE = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
                         remove_comments=True, remove_pis=True)
 
 
-def default_config_path() -> Path:
-    """The Ethernet config shipped with rthshil (identical to deploy/krc4/RTHS_RSI_ETHERNET.xml)."""
-    return Path(str(resources.files("rthshil") / "rsi" / "RTHS_RSI_ETHERNET.xml"))
+def default_config_path(space: str = "cartesian") -> Path:
+    """The Ethernet config shipped with rthshil: Cartesian RKorr (identical to
+    deploy/krc4/RTHS_RSI_ETHERNET.xml), or ``space="axis"``: AK axis corrections."""
+    name = "RTHS_RSI_ETHERNET_AK.xml" if space == "axis" else "RTHS_RSI_ETHERNET.xml"
+    return Path(str(resources.files("rthshil") / "rsi" / name))
 
 
 def load_ethernet_config(path: str | Path | None = None) -> EthernetConfig:

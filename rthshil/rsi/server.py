@@ -69,11 +69,13 @@ class Limits:
     max_step_deg: float = 0.05
     workspace_mm: float = 100.0
     max_speed_mm_s: float = 2000.0
+    max_axis_deg: float = 10.0  # axis corrections (AK): absolute, per axis, from the angles at RSI_ON
+    max_axis_step_deg: float = 0.1  # per cycle: 25 deg/s at 4 ms
     max_catch_up_cycles: int = 25  # an IPOC gap of more cycles is not integrated through
 
     def __post_init__(self) -> None:
         for name in ("max_translation_mm", "max_rotation_deg", "max_step_mm", "max_step_deg", "workspace_mm",
-                     "max_speed_mm_s"):
+                     "max_speed_mm_s", "max_axis_deg", "max_axis_step_deg"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"'limits.{name}' must be a positive number, got {v!r}")
@@ -83,6 +85,9 @@ class Limits:
         if self.max_step_deg > self.max_rotation_deg:
             raise ConfigError(f"'limits.max_step_deg' ({self.max_step_deg:g}) must not exceed "
                               f"'limits.max_rotation_deg' ({self.max_rotation_deg:g})")
+        if self.max_axis_step_deg > self.max_axis_deg:
+            raise ConfigError(f"'limits.max_axis_step_deg' ({self.max_axis_step_deg:g}) must not exceed "
+                              f"'limits.max_axis_deg' ({self.max_axis_deg:g})")
         if self.workspace_mm < self.max_translation_mm:
             raise ConfigError(f"'limits.workspace_mm' ({self.workspace_mm:g}) must be at least "
                               f"'limits.max_translation_mm' ({self.max_translation_mm:g})")
@@ -165,8 +170,14 @@ class RsiServer(asyncio.DatagramProtocol):
         # the reply's values, in the RECEIVE part's order, and where each comes from
         tags = self.encoder.slots
         self._values: list = [0.0] * len(tags)
-        self._corr_slots = [(i, "XYZABC".index(t[-1])) for i, t in enumerate(tags)
-                            if t.startswith("RKorr.") and t[-1] in "XYZABC"]
+        # where the task's six values go: RKorr.X..C (mm, deg) or, for an axis task, AK.A1..A6 (deg)
+        self.space = getattr(task, "space", "cartesian")
+        if self.space == "axis":
+            self._corr_slots = [(i, int(t[-1]) - 1) for i, t in enumerate(tags)
+                                if t.startswith("AK.A") and t[-1] in "123456"]
+        else:
+            self._corr_slots = [(i, "XYZABC".index(t[-1])) for i, t in enumerate(tags)
+                                if t.startswith("RKorr.") and t[-1] in "XYZABC"]
         self._stop_slot = tags.index("Stop") if "Stop" in tags else None
         self._msg_slot = tags.index("DEF_EStr") if "DEF_EStr" in tags else None
         if self._msg_slot is not None:
@@ -353,7 +364,7 @@ class RsiServer(asyncio.DatagramProtocol):
         pose = msg.pose("RIst")
         self._pose0 = pose
         self._last_pose = pose
-        sol = msg.pose("RSol")
+        sol = msg.pose("ASPos" if self.space == "axis" else "RSol")
         self._sol0 = sol
         self._applied = (0.0,) * 6 if sol is not None else None
         if self.raw_socket is not None and self.peer is None:
@@ -391,12 +402,20 @@ class RsiServer(asyncio.DatagramProtocol):
                     return self._implausible("implausible_speed")
             elif max(abs(pose[0]), abs(pose[1]), abs(pose[2])) > 1e5:  # beyond any robot's reach, in mm
                 return self._implausible("implausible_pose")
-        sol = msg.pose("RSol")
-        if sol is not None and self._sol0 is not None:
-            applied = (sol[0] - self._sol0[0], sol[1] - self._sol0[1], sol[2] - self._sol0[2])
-            if max(abs(v) for v in applied) > lim.max_translation_mm + lim.max_step_mm:
-                return self._implausible("implausible_correction")
-            self._applied = applied
+        if self.space == "axis":
+            sol = msg.pose("ASPos")
+            if sol is not None and self._sol0 is not None:
+                applied = tuple(a - b for a, b in zip(sol, self._sol0))
+                if max(abs(v) for v in applied) > lim.max_axis_deg + lim.max_axis_step_deg:
+                    return self._implausible("implausible_correction")
+                self._applied = applied
+        else:
+            sol = msg.pose("RSol")
+            if sol is not None and self._sol0 is not None:
+                applied = (sol[0] - self._sol0[0], sol[1] - self._sol0[1], sol[2] - self._sol0[2])
+                if max(abs(v) for v in applied) > lim.max_translation_mm + lim.max_step_mm:
+                    return self._implausible("implausible_correction")
+                self._applied = applied
         if pose is not None:
             self._last_pose = pose
         return True
@@ -413,9 +432,13 @@ class RsiServer(asyncio.DatagramProtocol):
         out = list(self.last_corr)
         applied = self._applied
         clipped = False
+        axis_space = self.space == "axis"
         for axis in range(6):
             v = corr[axis]
-            if axis < 3:
+            if axis_space:
+                cap, step = lim.max_axis_deg, lim.max_axis_step_deg
+                prev = applied[axis] if applied is not None else self.last_corr[axis]
+            elif axis < 3:
                 cap, step = lim.max_translation_mm, lim.max_step_mm
                 prev = applied[axis] if applied is not None else self.last_corr[axis]
             else:

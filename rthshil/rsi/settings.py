@@ -64,6 +64,7 @@ class SensorSection:
 @dataclass(frozen=True)
 class ExperimentSection:
     scenario: str = "kist-table2"
+    arm: str = "kr16"  # the robot model whose inverse kinematics turn Z into axis corrections (AK configs)
     trials: int = 20
     settle_s: float = 1.0
     return_s: float = 2.0

@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
+from ..config import ConfigError
 from ..forcesource import ForceSource
 from ..hybrid import HybridLoop
 from ..scenario import Scenario, at_command_period
@@ -35,6 +36,8 @@ from ..stats import Histogram
 from ..trials import PHASE_CODES, TrialDriver, TrialResult
 from .codec import RobMessage
 from .cycle import DEFAULT_CYCLE_S
+
+JOINTS = ("A1", "A2", "A3", "A4", "A5", "A6")
 
 log = logging.getLogger("rthshil.task")
 
@@ -95,12 +98,26 @@ class HoldTask:
 
 @dataclass(frozen=True)
 class SineSettings:
-    """Amplitude (mm) and frequency (Hz) per axis X, Y, Z; faded in and out over ``ramp_s``."""
+    """Amplitude (mm) and frequency (Hz) per axis X, Y, Z; faded in and out over ``ramp_s``.
+
+    With ``axes`` (``["A1"]``, ...) the sine runs in joint space instead, through axis
+    corrections (``AK``): ``amplitude_deg`` at ``axis_frequency_hz`` on each axis named.
+    """
 
     amplitude_mm: tuple[float, float, float] = (5.0, 5.0, 5.0)
     frequency_hz: tuple[float, float, float] = (0.5, 0.7, 1.0)
     duration_s: float = 90.0
     ramp_s: float = 1.0
+    axes: tuple[str, ...] = ()
+    amplitude_deg: float = 1.0
+    axis_frequency_hz: float = 0.5
+
+    def __post_init__(self) -> None:
+        bad = [a for a in self.axes if a not in JOINTS]
+        if bad:
+            raise ConfigError(f"sine.axes: {', '.join(bad)} (axes are {', '.join(JOINTS)})")
+        if not self.duration_s > 0 or self.ramp_s < 0:
+            raise ConfigError("sine.duration_s must be positive and sine.ramp_s zero or more")
 
 
 class SineTask:
@@ -108,7 +125,13 @@ class SineTask:
 
     def __init__(self, settings: SineSettings = SineSettings()):
         self.s = settings
-        self.needs = tuple(f"RKorr.{a}" for a, amp in zip("XYZ", settings.amplitude_mm) if amp)
+        self.space = "axis" if settings.axes else "cartesian"
+        if settings.axes:
+            self.needs = tuple(f"AK.{a}" for a in settings.axes)
+            self._joint = [a in settings.axes for a in JOINTS]
+        else:
+            self.needs = tuple(f"RKorr.{a}" for a, amp in zip("XYZ", settings.amplitude_mm) if amp)
+        self.measured_axes: list[tuple[float, ...]] = []  # (t_robot, AIPos A1..A6) deg, joint space
         self.finished = False
         self.fault: str | None = None
         self.commanded: list[tuple[float, float, float, float]] = []  # (t_robot, X, Y, Z) mm
@@ -124,7 +147,29 @@ class SineTask:
         return tuple(a * fade * math.sin(2.0 * math.pi * f * t)  # type: ignore[return-value]
                      for a, f in zip(s.amplitude_mm, s.frequency_hz))
 
+    def _fade(self, t: float) -> float:
+        s = self.s
+        fade = min(1.0, t / s.ramp_s, (s.duration_s - t) / s.ramp_s) if s.ramp_s > 0 else 1.0
+        return 0.5 - 0.5 * math.cos(math.pi * max(0.0, fade))
+
+    def command_axes(self, t: float) -> tuple[float, ...]:
+        """The joint-space sine (deg, A1..A6) at robot time ``t``."""
+        s = self.s
+        if t >= s.duration_s:
+            return (0.0,) * 6
+        v = s.amplitude_deg * self._fade(t) * math.sin(2.0 * math.pi * s.axis_frequency_hz * t)
+        return tuple(v if on else 0.0 for on in self._joint)
+
     def on_cycle(self, msg, t_robot, cycles, t_arrival):
+        if self.space == "axis":
+            corr = self.command_axes(t_robot)
+            self.commanded.append((t_robot, *corr))
+            joints = msg.pose("AIPos")
+            if joints is not None:
+                self.measured_axes.append((t_robot, *joints))
+            if t_robot >= self.s.duration_s:
+                self.finished = True
+            return corr
         x, y, z = self.command(t_robot)
         self.commanded.append((t_robot, x, y, z))
         pose = msg.pose("RIst")
@@ -173,11 +218,11 @@ class ForceChannel:
 
     def __post_init__(self) -> None:
         if self.component not in range(6):
-            raise ValueError(f"force.component must be 0..5 (Fx Fy Fz Tx Ty Tz), got {self.component}")
+            raise ConfigError(f"force.component must be 0..5 (Fx Fy Fz Tx Ty Tz), got {self.component}")
         if not 0 < self.stale_after_s <= self.fault_after_s:
-            raise ValueError("force.stale_after_s must be positive and at most force.fault_after_s")
+            raise ConfigError("force.stale_after_s must be positive and at most force.fault_after_s")
         if self.max_repeats < 0:
-            raise ValueError(f"force.max_repeats must be zero or more, got {self.max_repeats}")
+            raise ConfigError(f"force.max_repeats must be zero or more, got {self.max_repeats}")
 
 
 class RthsTask:
@@ -188,11 +233,21 @@ class RthsTask:
     """
 
     name = "rths"
-    needs = ("RKorr.Z",)  # the interface moves along the Base frame's Z
+    needs: tuple[str, ...] = ("RKorr.Z",)  # the interface moves along the Base frame's Z
+    AXIS_NEEDS = tuple(f"AK.{a}" for a in JOINTS)
 
     def __init__(self, scenario: Scenario, sensor: ForceSource, trials: int = 20, settle_s: float = 1.0,
                  return_s: float = 2.0, force: ForceChannel = ForceChannel(), command_limit_m: float = 0.05,
-                 cycle_s: float = DEFAULT_CYCLE_S):
+                 cycle_s: float = DEFAULT_CYCLE_S, space: str = "cartesian", arm: str = "kr16"):
+        if space not in ("cartesian", "axis"):
+            raise ValueError(f"correction space must be cartesian or axis, got {space!r}")
+        # With axis corrections (AK) the interface's Z command becomes joint offsets on the PC, by
+        # the arm model's inverse kinematics from the robot's own axis angles at RSI_ON (ASPos).
+        self.space, self.arm = space, arm
+        if space == "axis":
+            self.needs = self.AXIS_NEEDS
+        self._ik = None
+        self._last_axis: tuple[float, ...] = ZERO
         self.scenario = at_command_period(scenario, cycle_s)
         self.sensor = sensor
         self.force = force
@@ -238,7 +293,15 @@ class RthsTask:
         driver = self.driver
         if pose is None:
             self.fault = "the robot sends no RIst: the rths task needs the actual pose"
-            return self._z_only((driver.command - self.z0) * 1e3)
+            return self._hold()
+        if self.space == "axis" and self._ik is None:
+            joints = msg.pose("ASPos") or msg.pose("AIPos")
+            if joints is None:
+                self.fault = "axis corrections need the robot's axis angles: add DEF_ASPos to the SEND part"
+                return ZERO
+            from ..robot_arm import FlangeIK
+
+            self._ik = FlangeIK(self.arm, [math.radians(v) for v in joints])
         forces = self._force_samples(cycles, t_arrival) if driver.wants_forces else ()
         ready = True
         if driver.phase == "settle":  # a trial starts only when the sensor delivers
@@ -247,11 +310,27 @@ class RthsTask:
         if self._spoiled is not None:
             self._spoil(self._spoiled)
             self._row = (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
-            return self._z_only((driver.command - self.z0) * 1e3)
+            return self._hold()
         zad = driver.cycle(pose[2] * 1e-3, forces, cycles, ready)
         row = driver.row
         self._row = row if row is not None else (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
-        return self._z_only((zad - self.z0) * 1e3)
+        return self._correction(zad)
+
+    def _hold(self) -> tuple[float, ...]:
+        return self._correction(self.driver.command)
+
+    def _correction(self, zad: float) -> tuple[float, ...]:
+        """The command zad (m) as the reply's correction: RKorr Z (mm), or AK A1..A6 (deg)."""
+        dz = zad - self.z0
+        if self.space == "axis":
+            try:
+                dq = self._ik.offset(0.0, 0.0, dz)  # type: ignore[union-attr]
+            except Exception as exc:  # out of reach: stop, never a wild joint command
+                self.fault = f"axis corrections: {exc}"
+                return self._last_axis
+            self._last_axis = tuple(math.degrees(v) for v in dq)
+            return self._last_axis
+        return self._z_only(dz * 1e3)
 
     def _force_samples(self, cycles: int, t_arrival: float) -> list[float]:
         """F' of each 1 ms step since the last datagram, newest valid sample at each step's start.

@@ -1,0 +1,127 @@
+"""Axis corrections (AK.A1..A6): the setup the ROS drivers use, end to end."""
+
+import asyncio
+import json
+import re
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rthshil.rsi.ethernet import default_config_path, load_ethernet_config
+from rthshil.rsi.runner import ServerRunner
+from rthshil.rsi.server import RsiServer
+from rthshil.rsi.tasks import SineSettings, SineTask
+
+AK = default_config_path("axis")
+
+
+def test_the_shipped_axis_config_is_an_axis_setup():
+    cfg = load_ethernet_config(AK)
+    assert cfg.correction_space() == "axis" and load_ethernet_config().correction_space() == "cartesian"
+    assert [t for t in cfg.receive_tags() if t.startswith("AK.")] == [f"AK.A{i}" for i in range(1, 7)]
+
+
+def test_flange_ik_moves_the_flange_by_the_offset_and_holds_the_orientation():
+    import pinocchio as pin
+
+    from rthshil.robot_arm import FlangeIK, load_arm, start_pose
+
+    q0 = start_pose("kr16")
+    ik = FlangeIK("kr16", q0)
+    model, fid = load_arm("kr16")
+    data = model.createData()
+    for dz in (0.0, -0.01, -0.02, 0.015):
+        dq = ik.offset(0.002, 0.0, dz)
+        pin.framesForwardKinematics(model, data, q0 + dq)  # an independent forward kinematics
+        pose = data.oMf[fid]
+        assert pose.translation == pytest.approx(ik.p0 + (0.002, 0.0, dz), abs=1e-8)
+        assert np.abs(pin.log3(ik.r0 @ pose.rotation.T)).max() < 1e-8
+
+
+def test_axis_motion_needs_an_arm():
+    from rthshil.plant import JointMotion
+
+    with pytest.raises(ValueError, match="has none"):
+        JointMotion("second-order")
+
+
+async def _sine_against_the_emulator(axes, amplitude_deg):
+    task = SineTask(SineSettings(axes=axes, amplitude_deg=amplitude_deg, axis_frequency_hz=0.5, duration_s=4.0,
+                                 ramp_s=0.5))
+    server = RsiServer(load_ethernet_config(AK), task, "127.0.0.1")
+    runner = ServerRunner(server, "127.0.0.1", 0, status_log=False)
+    port = await runner.start()
+    emu = subprocess.Popen([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--ethernet-config",
+                            str(AK), "--actuator", "kr16", "--duration", "4.5", "--json", "-"],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    summary = await runner.run(stop_when=lambda: emu.poll() is not None)
+    out, _ = await asyncio.to_thread(emu.communicate, timeout=30)
+    return task, summary, json.loads(out)
+
+
+@pytest.mark.realtime
+def test_a_joint_sine_on_a1_moves_a1_and_only_a1():
+    task, summary, emu = asyncio.run(_sine_against_the_emulator(("A1",), 2.0))
+    assert summary["fault"] is None and emu["counters"]["matched"] >= 0.9 * emu["cycles"]
+    t = np.array([m[0] for m in task.measured_axes])
+    joints = np.array([m[1:] for m in task.measured_axes])
+    moved = joints - joints[0]
+    cmd = np.array([c[1] for c in task.commanded])[: len(t)]
+    # A1 follows the commanded sine, 16 + 16 ms and the joint servo later; the others stay
+    assert np.ptp(moved[:, 0]) == pytest.approx(np.ptp(cmd), rel=0.1) and np.ptp(cmd) > 3.0
+    assert np.abs(moved[:, 1:]).max() < 1e-6
+    lag = np.argmax(np.correlate(moved[:, 0] - moved[:, 0].mean(), cmd - cmd.mean(), "full")) - (len(t) - 1)
+    # AIPos is the joints' state when the datagram leaves: behind the command by the 16 ms
+    # pre-processing delay (less the cycle the reply waits) and the joint servo's lag
+    assert 2 <= lag <= 12
+
+
+def _peer_emulator(ak_values, cycles=60):
+    """A server written from the formats, answering the emulator with fixed AK values."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(3.0)
+    port = s.getsockname()[1]
+    emu = subprocess.Popen([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--ethernet-config",
+                            str(AK), "--actuator", "kr16", "--duration", str(cycles * 0.004), "--json", "-"],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    last = None
+    ak = " ".join(f'A{i + 1}="{v}"' for i, v in enumerate(ak_values))
+    try:
+        while emu.poll() is None:
+            try:
+                data, addr = s.recvfrom(4096)
+            except socket.timeout:
+                break
+            last = data.decode()
+            ipoc = re.search(r"<IPOC>(\d+)</IPOC>", last).group(1)
+            s.sendto(f'<Sen Type="ImFree"><EStr>p</EStr><AK {ak}/><Stop>0</Stop><IPOC>{ipoc}</IPOC></Sen>'.encode(),
+                     addr)
+    finally:
+        s.close()
+    return json.loads(emu.communicate(timeout=20)[0]), last
+
+
+def test_the_emulator_clamps_axis_corrections_at_axiscorr_and_stops_at_axiscorrmon():
+    summary, last = _peer_emulator([11.0, 0, 0, 0, 0, 0])  # beyond AXISCORR (10 deg), within AXISCORRMON (12)
+    aspos = dict(re.findall(r'(A\d)="([-0-9.]+)"', re.search(r"<ASPos ([^/]*)/>", last).group(1)))
+    assert summary["exit_code"] == 0 and "RSI_OFF" in summary["stop"]
+    assert float(aspos["A1"]) == pytest.approx(0.0 + 10.0, abs=1e-3)  # the KR16's start pose has A1 = 0
+    summary2, _ = _peer_emulator([13.0, 0, 0, 0, 0, 0])
+    assert summary2["exit_code"] == 2 and "AXISCORRMON" in summary2["stop"] and "A1" in summary2["stop"]
+
+
+@pytest.mark.realtime
+def test_an_rths_trial_through_axis_corrections_agrees_with_the_cartesian_one(table1):
+    from rthshil.loopback import run_loopback
+
+    cart = asyncio.run(run_loopback(table1, "kr16", 10.0, 1, settle_s=0.3, return_s=0.0)).as_dict()
+    axis = asyncio.run(run_loopback(table1, "kr16", 10.0, 1, settle_s=0.3, return_s=0.0, space="axis")).as_dict()
+    assert axis["fault"] is None and cart["fault"] is None
+    e_c = [t["e_rms_rel"] for t in cart["trials"] if t["learned"]][0]
+    e_a = [t["e_rms_rel"] for t in axis["trials"] if t["learned"]][0]
+    assert abs(e_a / e_c - 1.0) < 0.10
+    assert axis["server"]["rejected"] == {} and axis["emulator"]["max_applied_step_mm"] <= 0.1 + 1e-4  # deg per cycle
