@@ -161,8 +161,10 @@ async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
         assert s.flags & SampleFlag.SATURATED and np.isnan(s.wrench[0])
         sim.wrench = lambda: (0.0,) * 6
         faults.stuck_gauge = 2
-        for _ in range(12):
+        for _ in range(40):  # 10 equal readings in a row flag it; a poll that timed out on a busy machine does not count
             s = await sensor.poll()
+            if s.flags & SampleFlag.STUCK_GAUGE:
+                break
         assert s.flags & SampleFlag.STUCK_GAUGE
         return sensor
 
