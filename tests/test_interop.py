@@ -136,10 +136,11 @@ def test_doctor_reads_kukas_example_config(tmp_path, capsys):
 def test_a_task_without_its_correction_channel_refuses_to_start_naming_the_element(tmp_path, task):
     from rthshil.rsi.ethernet import default_config_path
 
-    ak = tmp_path / "ak_only.xml"
+    # sine (X, Y, Z) on an axis-only config; rths on a config that receives no correction at all
+    ak = tmp_path / "no_rkorr.xml"
     text = default_config_path().read_text()
     for axis, n in zip("XYZABC", range(1, 7)):
-        text = text.replace(f'TAG="RKorr.{axis}"', f'TAG="AK.A{n}"')
+        text = text.replace(f'TAG="RKorr.{axis}"', f'TAG="AK.A{n}"' if task == "sine" else f'TAG="Out.{axis}"')
     ak.write_text(text)
     proc = subprocess.run([sys.executable, "-m", "rthshil", "serve", "--task", task, "--ethernet-config", str(ak),
                            "--listen", "127.0.0.1:0", "--can", "virtual:none", "--duration", "1"],
