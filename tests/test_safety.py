@@ -44,7 +44,10 @@ async def _serve(task, emulator_args, flood_s=0.0, limits=Limits()):
     emu = _emulator(port, *emulator_args)
     flood = None
     if flood_s:
-        await asyncio.sleep(0.5)  # the robot's first datagrams have come: the socket is connected to it
+        for _ in range(400):  # until the robot's first datagram has come: the socket is connected to it
+            if server.counters.connects:
+                break
+            await asyncio.sleep(0.05)
         flood = subprocess.Popen([sys.executable, "-c", FLOOD, str(port), str(flood_s)], stdout=subprocess.PIPE, text=True)
     summary = await runner.run(stop_when=lambda: emu.poll() is not None, stop_when_finished=False)
     out, _ = await asyncio.to_thread(emu.communicate, timeout=30)
