@@ -120,7 +120,13 @@ async def test_driver_reads_identity_tares_and_recovers_the_wrench():
         await sensor.tare(50)
         assert sensor.bias == pytest.approx(sim.offset, abs=1.0)
         load["w"] = WRENCH
-        s = await sensor.poll()
+        # the simulated sensor samples its load on its own thread: the first reply after a change
+        # may still carry the old load (seen once on a loaded machine), the next ones the new
+        for _ in range(50):
+            s = await sensor.poll()
+            if s.valid and np.allclose(s.wrench, WRENCH, atol=0.1):
+                break
+            await asyncio.sleep(0.005)
         assert s.valid and s.latency_s > 0
         assert np.allclose(s.wrench, WRENCH, atol=0.1)
         return s
@@ -155,8 +161,10 @@ async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
         assert s.flags & SampleFlag.SATURATED and np.isnan(s.wrench[0])
         sim.wrench = lambda: (0.0,) * 6
         faults.stuck_gauge = 2
-        for _ in range(12):
+        for _ in range(40):  # 10 equal readings in a row flag it; a poll that timed out on a busy machine does not count
             s = await sensor.poll()
+            if s.flags & SampleFlag.STUCK_GAUGE:
+                break
         assert s.flags & SampleFlag.STUCK_GAUGE
         return sensor
 
