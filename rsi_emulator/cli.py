@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="kist-table1", help="the specimen's scenario")
     p.add_argument("--can", help="INTERFACE:CHANNEL for the simulated force sensor, e.g. virtual:rths, socketcan:vcan0")
     p.add_argument("--sensor-base-id", type=lambda s: int(s, 0), default=0x20)
+    p.add_argument("--signal", action="append", metavar="TAG=VALUE",
+                   help="a SEND value the models do not make, e.g. OvPro.R=50 (defaults: OvPro.R=100, ProgStatus.R=3)")
     p.add_argument("--stall-ms", type=float, default=0.0, help="stall the controller this long every --stall-every-s")
     p.add_argument("--stall-every-s", type=float, default=1.0)
     p.add_argument("--precise", action="store_true",
@@ -56,8 +58,17 @@ def build_parser() -> argparse.ArgumentParser:
 async def _run(args: argparse.Namespace) -> dict:
     cfg = load_ethernet_config(args.ethernet_config)
     opts = actuator_options(args.actuator, args.motion_model)
+    signals = dict(EmulatorSettings().signals)
+    for item in args.signal or []:
+        tag, sep, value = item.partition("=")
+        try:
+            signals[tag.strip()] = float(value)
+        except ValueError:
+            raise ConfigError(f"--signal takes TAG=NUMBER, got '{item}'") from None
+        if not sep:
+            raise ConfigError(f"--signal takes TAG=NUMBER, got '{item}'")
     settings = EmulatorSettings(
-        server=parse_host_port(args.server, None, "--server"), actuator=args.actuator, actuator_options=opts,
+        signals=signals, server=parse_host_port(args.server, None, "--server"), actuator=args.actuator, actuator_options=opts,
         pre_delay_ms=args.pre_delay_ms, post_delay_ms=args.post_delay_ms, jitter_ms=args.jitter_ms,
         loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, cycle_ms=args.cycle_ms,
         ipoc_step=args.ipoc_step, timeout=args.timeout, timeout_mode=args.timeout_mode,

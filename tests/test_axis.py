@@ -125,3 +125,21 @@ def test_an_rths_trial_through_axis_corrections_agrees_with_the_cartesian_one(ta
     e_a = [t["e_rms_rel"] for t in axis["trials"] if t["learned"]][0]
     assert abs(e_a / e_c - 1.0) < 0.10
     assert axis["server"]["rejected"] == {} and axis["emulator"]["max_applied_step_mm"] <= 0.1 + 1e-4  # deg per cycle
+
+
+@pytest.mark.realtime
+def test_serve_cli_runs_a_joint_sine_on_an_axis_config(tmp_path):
+    out = tmp_path / "serve.json"
+    server = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "sine", "--axes", "A1",
+                               "--ethernet-config", str(AK), "--listen", "127.0.0.1:0", "--duration", "3",
+                               "--json", str(out)], stderr=subprocess.PIPE, text=True)
+    port = int(re.search(r"on 127\.0\.0\.1:(\d+)", server.stderr.readline()).group(1))
+    emu = subprocess.run([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--ethernet-config",
+                          str(AK), "--actuator", "kr16", "--duration", "1.5", "--json", "-"],
+                         capture_output=True, text=True, timeout=60)
+    server.wait(timeout=30)
+    d, e = json.loads(out.read_text()), json.loads(emu.stdout)
+    assert e["counters"]["matched"] >= 0.9 * e["cycles"] and d["replies"] >= 300
+    # (a socket error or two: the emulator's port closes while the server still answers)
+    assert d["task"]["axes"] == ["A1"] and set(d["rejected"]) <= {"socket_error"}
+    assert e["max_applied_step_mm"] > 0  # the joint moved (deg per cycle here)

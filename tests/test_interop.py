@@ -90,7 +90,7 @@ def test_the_emulator_speaks_kukas_example_config_and_reports_a_running_program(
     s.settimeout(5.0)
     port = s.getsockname()[1]
     emu = subprocess.Popen([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--ethernet-config",
-                            str(KUKA), "--duration", "1", "--json", "-"], stdout=subprocess.PIPE,
+                            str(KUKA), "--duration", "1", "--signal", "ProgStatus.R=3", "--json", "-"], stdout=subprocess.PIPE,
                            stderr=subprocess.DEVNULL, text=True)
     seen = []
     try:
