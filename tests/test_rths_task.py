@@ -53,23 +53,22 @@ def _robot(port, scenario, wrench, stop, z_start_mm=640.0, seconds=6.0):
     s.close()
 
 
-async def test_rths_task_runs_trials_over_udp_with_the_can_sensor(table1, tmp_path):
-    sc = apply_overrides(table1, {"excitation.frequency_hz": 1.0})  # 1 s trials keep the test short
+async def _rths_over_udp(sc, channel, robot_seconds, stop_when, listeners=()):
+    """Two rths trials through the real server and sensor driver against the test-side robot."""
     wrench = [0.0, 0.0, sc.static_interface_force_n, 0.0, 0.0, 0.0]
-    bus, dev = can.Bus(interface="virtual", channel="rths"), can.Bus(interface="virtual", channel="rths")
+    bus, dev = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
     sim = SimulatedSensor(dev, wrench=lambda: tuple(wrench), noise_counts=0.5, offset_counts=[0] * 6)
     sim.start()
     sensor = FTSensor(bus)
     await sensor.start()
     task = RthsTask(sc, sensor, trials=2, settle_s=0.2, return_s=0.3, force=ForceChannel(component=2))
-    rec_path = tmp_path / "run.csv"
-    server = RsiServer(load_ethernet_config(), task, "127.0.0.1")
-    runner = ServerRunner(server, "127.0.0.1", 0, [Recorder(rec_path)], status_log=False)
+    runner = ServerRunner(RsiServer(load_ethernet_config(), task, "127.0.0.1"), "127.0.0.1", 0, list(listeners),
+                          status_log=False)
     port = await runner.start()
     stop = threading.Event()
-    robot = asyncio.create_task(asyncio.to_thread(_robot, port, sc, wrench, stop))
+    robot = asyncio.create_task(asyncio.to_thread(_robot, port, sc, wrench, stop, seconds=robot_seconds))
     try:
-        summary = await runner.run(duration_s=10.0, stop_when=lambda: task.fault is not None)
+        summary = await runner.run(duration_s=10.0, stop_when=lambda: stop_when(task, robot))
     finally:
         stop.set()
         await robot
@@ -78,6 +77,14 @@ async def test_rths_task_runs_trials_over_udp_with_the_can_sensor(table1, tmp_pa
         sim.stop()
         bus.shutdown()
         dev.shutdown()
+    return task, summary
+
+
+async def test_rths_task_runs_trials_over_udp_with_the_can_sensor(table1, tmp_path):
+    sc = apply_overrides(table1, {"excitation.frequency_hz": 1.0})  # 1 s trials keep the test short
+    rec_path = tmp_path / "run.csv"
+    task, summary = await _rths_over_udp(sc, "rths", 6.0, lambda task, robot: task.fault is not None,
+                                         [Recorder(rec_path)])
     assert task.fault is None and task.finished and summary["ended"] == "task finished"
     assert [(r.completed, r.learned) for r in task.results] == [(True, True), (True, True)]
     e = [r.e_rms_rel for r in task.results]
@@ -158,26 +165,7 @@ def test_a_trial_the_host_spoiled_is_aborted_unlearned_and_run_again(table1):
 
 async def test_a_robot_that_goes_away_mid_trial_is_a_fault_and_nothing_is_learned(table1):
     sc = apply_overrides(table1, {"excitation.frequency_hz": 1.0})
-    wrench = [0.0, 0.0, sc.static_interface_force_n, 0.0, 0.0, 0.0]
-    bus, dev = can.Bus(interface="virtual", channel="gone"), can.Bus(interface="virtual", channel="gone")
-    sim = SimulatedSensor(dev, wrench=lambda: tuple(wrench), noise_counts=0.5, offset_counts=[0] * 6)
-    sim.start()
-    sensor = FTSensor(bus)
-    await sensor.start()
-    task = RthsTask(sc, sensor, trials=2, settle_s=0.2, return_s=0.3, force=ForceChannel(component=2))
-    runner = ServerRunner(RsiServer(load_ethernet_config(), task, "127.0.0.1"), "127.0.0.1", 0, status_log=False)
-    port = await runner.start()
-    stop = threading.Event()
-    robot = asyncio.create_task(asyncio.to_thread(_robot, port, sc, wrench, stop, seconds=0.8))  # dies in trial 1
-    try:
-        summary = await runner.run(duration_s=10.0, stop_when=lambda: task.fault is not None and robot.done())
-    finally:
-        stop.set()
-        await robot
-        runner.close()
-        await sensor.stop()
-        sim.stop()
-        bus.shutdown()
-        dev.shutdown()
+    task, summary = await _rths_over_udp(sc, "gone", 0.8,  # the robot dies in trial 1
+                                         lambda task, robot: task.fault is not None and robot.done())
     assert "link lost in trial 1" in summary["fault"] and summary["watchdog_trips"] == 1
     assert [(r.trial, r.learned) for r in task.results] == [(1, False)] and not task.loop.ilc.delta.any()
