@@ -22,11 +22,11 @@ from __future__ import annotations
 
 import math
 
-from rthshil.plant import DEFAULT_START_MM, CartesianMotion, ForceHistory, JointMotion, Plant, kuka_abc_deg
+from rthshil.plant import CartesianMotion, ForceHistory, JointMotion, Plant
 from rthshil.scenario import Scenario
 from rthshil.specimen import Specimen
 
-__all__ = ["Cell", "CartesianMotion", "DEFAULT_START_MM", "kuka_abc_deg"]
+__all__ = ["Cell"]
 
 
 class Cell:

@@ -64,9 +64,6 @@ AXES = ("X", "Y", "Z", "A", "B", "C")
 JOINTS = ("A1", "A2", "A3", "A4", "A5", "A6")
 
 
-def correction_space(config: EthernetConfig) -> str:
-    return config.correction_space()
-
 
 class RsiController:
     def __init__(self, config: EthernetConfig, mode: str = "absolute", timeout: int = 100,
@@ -84,7 +81,7 @@ class RsiController:
         self.monitor = monitor
         self.holdon = {c.tag: c.holdon for c in config.receive}
         self.held: dict[str, float | str] = {c.tag: 0.0 for c in config.receive}
-        self.space = correction_space(config)
+        self.space = config.correction_space()
         self.axiscorr, self.axismon = axiscorr, axismon
         self.corr_tags = [f"AK.{a}" for a in JOINTS] if self.space == "axis" else [f"RKorr.{a}" for a in AXES]
         self.late_total = 0  # the Delay the controller reports

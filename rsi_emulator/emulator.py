@@ -33,7 +33,7 @@ from rthshil.scenario import Scenario
 from rthshil.stats import Histogram
 
 from .cell import Cell
-from .controller import AxisCorr, AxisCorrMon, PosCorr, PosCorrMon, RsiController, RsiStopped, correction_space
+from .controller import AxisCorr, AxisCorrMon, PosCorr, PosCorrMon, RsiController, RsiStopped
 
 log = logging.getLogger("rsi_emulator")
 
@@ -87,7 +87,7 @@ class Emulator(asyncio.DatagramProtocol):
         self.s = s
         self.cycle = s.cycle_ms * 1e-3
         self.ipoc_step = s.ipoc_step if s.ipoc_step is not None else round(s.cycle_ms)
-        self.space = correction_space(config)  # RKorr (Cartesian) or AK (axis) corrections
+        self.space = config.correction_space()  # RKorr (Cartesian) or AK (axis) corrections
         motion = JointMotion if self.space == "axis" else CartesianMotion
         self.robot = motion(s.actuator, options=s.actuator_options, command_period_s=self.cycle)
         self._q0_deg = self.robot.joints_deg()  # the axis angles at RSI_ON

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import asyncio
 import itertools
-import sys
 import time
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -41,7 +40,6 @@ from .rsi.runner import ServerRunner
 from .rsi.server import RsiServer
 from .rsi.tasks import ForceChannel, RthsTask
 from .scenario import Scenario
-from .trials import print_progress
 from .virtual import CampaignResult, TransferSettings
 
 _channels = itertools.count()
@@ -171,8 +169,4 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
     return LoopbackResult(campaign, marks.late, marks.p99_us, server_summary, emu_summary, sensor.summary(), cycle_ms)
 
 
-def print_line(text: str) -> None:
-    print(text, file=sys.stderr, flush=True)
-
-
-__all__ = ["LoopbackFault", "LoopbackResult", "run_loopback", "print_progress", "print_line"]
+__all__ = ["LoopbackFault", "LoopbackResult", "run_loopback"]

@@ -29,7 +29,6 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 
 from .actuators import actuator_kind, make_actuator
-from .scenario import Scenario
 from .specimen import Specimen
 from .transfer import TransportDelay
 
@@ -72,7 +71,6 @@ class VerticalMotion:
         self.name = actuator
         self.actuator = make_actuator(actuator, dt, **_options(actuator, options or {}, command_period_s))
         self.z0 = z0
-        self.start = (z0,)
         self.rest = (z0,)
         self.reset()
 
@@ -134,7 +132,6 @@ class CartesianMotion:
         else:
             self.axes_models = [make_actuator(actuator, dt, **opts) for _ in range(3)]
             self.start_mm = DEFAULT_START_MM
-        self.start = (0.0, 0.0, 0.0)
         self.rest = (0.0,) * self.axes
         self.reset()
 

@@ -66,13 +66,11 @@ class RecordWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = self.path.open("w", buffering=1 << 16)
         self._fh.write(",".join(COLUMNS) + "\n")
-        self.rows = 0
         self.sync()
 
     def write(self, rows: np.ndarray) -> None:
         if len(rows):
             np.savetxt(self._fh, rows, delimiter=",", fmt=FORMATS)
-            self.rows += len(rows)
 
     def sync(self) -> None:
         if not self._fh.closed:

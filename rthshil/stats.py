@@ -38,13 +38,11 @@ class Histogram:
         self.counts = np.zeros(bins, dtype=np.int64)
         self.unit = unit
         self.n = 0
-        self.total = 0
 
     def add(self, value: int) -> None:
         i = value if value < len(self.counts) else len(self.counts) - 1
         self.counts[i if i > 0 else 0] += 1
         self.n += 1
-        self.total += value
 
     def snapshot(self) -> np.ndarray:
         return self.counts.copy()
@@ -64,6 +62,3 @@ class Histogram:
         out = {_key(q, self.unit): float(np.searchsorted(cum, q / 100.0 * self.n) + 1) for q in qs}
         out[f"max_{self.unit}"] = float(np.flatnonzero(self.counts)[-1] + 1)
         return out
-
-    def mean(self) -> float:
-        return self.total / self.n if self.n else float("nan")

@@ -93,6 +93,7 @@ class TrialDriver:
         self.first_record: TrialRecord | None = None
         self.last_record: TrialRecord | None = None
         self._row_k: int | None = None  # the last call's trial cycle, None outside a trial
+        self._row_record: TrialRecord | None = None
         self._in_phase = 0  # cycles spent in the present phase
         self._p_start = 0.0
         self._command = loop.z0
@@ -112,7 +113,7 @@ class TrialDriver:
         k = self._row_k
         if k is None:
             return None
-        _, z, zad, zm, f, fd = self._row_record.row(k)
+        _, z, zad, zm, f, fd = self._row_record.row(k)  # type: ignore[union-attr]
         return (PHASE_CODES["trial"], self.trial, k, z, zad, zm, f, fd)
 
     @property

@@ -22,7 +22,7 @@ from .reference import ReferenceSolution, reference_solution
 from .scenario import Scenario
 from .specimen import Specimen
 from .transfer import LimitViolation
-from .trials import TrialDriver, TrialResult, print_progress  # noqa: F401  (print_progress: CLI)
+from .trials import TrialDriver, TrialResult
 
 
 @dataclass(frozen=True)

@@ -4,11 +4,10 @@ keeps answering, robot time does not move, nothing corrupted is learned from, an
 import numpy as np
 import pytest
 
-from rthshil.record import COL
 from rthshil.rsi.server import Limits, RsiServer
 from rthshil.rsi.tasks import SineSettings, SineTask
 
-from .cellrobot import ETH, ROB, START_Z_MM, server_trial
+from .cellrobot import ETH, START_Z_MM, server_trial
 
 MID = 500  # mid-trial: the specimen is near the ground
 GOOD_IPOC = 1000 + MID * 4

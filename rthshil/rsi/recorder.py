@@ -21,10 +21,6 @@ class Recorder(Listener):
         self.writer = RecordWriter(path)
         self.path = self.writer.path
 
-    @property
-    def rows(self) -> int:
-        return self.writer.rows
-
     def on_rows(self, rows: np.ndarray) -> None:
         self.writer.write(rows)
 

@@ -251,9 +251,7 @@ class RsiServer(asyncio.DatagramProtocol):
                 c.stale_ipoc += 1
                 flags |= FLAG_STALE
             else:
-                unit = self._unit or self.ipoc_step
-                if self._unit is None:
-                    unit = self._establish(d)
+                unit = self._unit if self._unit is not None else self._establish(d)
                 cycles, rem = divmod(d, unit)
                 if rem or cycles > self.limits.max_catch_up_cycles:
                     if not self._ipoc_jump(ipoc):
@@ -406,14 +404,14 @@ class RsiServer(asyncio.DatagramProtocol):
             sol = msg.pose("ASPos")
             if sol is not None and self._sol0 is not None:
                 applied = tuple(a - b for a, b in zip(sol, self._sol0))
-                if max(abs(v) for v in applied) > lim.max_axis_deg + lim.max_axis_step_deg:
+                if max(map(abs, applied)) > lim.max_axis_deg + lim.max_axis_step_deg:
                     return self._implausible("implausible_correction")
                 self._applied = applied
         else:
             sol = msg.pose("RSol")
             if sol is not None and self._sol0 is not None:
                 applied = (sol[0] - self._sol0[0], sol[1] - self._sol0[1], sol[2] - self._sol0[2])
-                if max(abs(v) for v in applied) > lim.max_translation_mm + lim.max_step_mm:
+                if max(abs(applied[0]), abs(applied[1]), abs(applied[2])) > lim.max_translation_mm + lim.max_step_mm:
                     return self._implausible("implausible_correction")
                 self._applied = applied
         if pose is not None:
