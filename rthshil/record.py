@@ -15,7 +15,9 @@ Columns (SI units; one row per command cycle):
                 ending at t_k); at k = 0 the force the loop starts from, m_exp g
 ``f_damping_n`` Fd (Eq. 2) of that step; 0 at k = 0
 ``latency_us``  the server's reply latency (arrival to ``sendto``); NaN in a virtual run
-``flags``       bits: 1 correction clipped, 2 Stop sent, 4 IPOC gap before, 8 stale IPOC
+``flags``       bits: 1 correction clipped, 2 Stop sent, 4 IPOC gap before, 8 stale IPOC,
+                16 an operator's action took effect (monitor: stop, abort, hold, release),
+                32 held before the next trial by the operator
 =============== ===================================================================================
 
 Outside a trial the physics columns are NaN. Rows of a trial mean the same in a server record
@@ -44,6 +46,8 @@ FLAG_CLIPPED = 1  # correction bounded before sending
 FLAG_STOP = 2  # Stop sent
 FLAG_GAP = 4  # IPOC gap before this datagram
 FLAG_STALE = 8  # duplicate or old IPOC
+FLAG_OPERATOR = 16  # an operator's action (stop, abort, hold, release) took effect at this row
+FLAG_HELD = 32  # the operator holds the campaign before its next trial
 
 TRIAL_PHASE = 1
 

@@ -101,6 +101,7 @@ class TrialDriver:
         self._invalid = 0
         self._taint: str | None = None
         self.repeats = 0  # trials aborted and run again
+        self.held = False  # an operator's hold: the next trial waits in settle until released
 
     @property
     def finished(self) -> bool:
@@ -145,10 +146,10 @@ class TrialDriver:
         """One command cycle: the measured position (m, any frame), the force samples of the
         steps since the last cycle, the cycles since the last call. Returns the command (m,
         interface coordinates: ``z0`` is the start). ``ready`` False holds the settle phase
-        (the next trial starts only when the sensor delivers)."""
+        (the next trial starts only when the sensor delivers), as does :attr:`held`."""
         self._row_k = None
         if self.phase == "settle":
-            if self._in_phase < self.settle_cycles or not ready:
+            if self._in_phase < self.settle_cycles or not ready or self.held:
                 self._in_phase += cycles
                 return self.z0
             self._begin_trial(position_m)
@@ -162,7 +163,7 @@ class TrialDriver:
             if frac >= 1.0:
                 self._command = self.z0
                 self._next_phase("done" if self.trial >= self.trials else "settle")
-                if self.phase == "settle" and self.settle_cycles == 0:
+                if self.phase == "settle" and self.settle_cycles == 0 and not self.held:
                     self._begin_trial(position_m)
                     return self._trial_cycle(position_m, ())
             return self._command

@@ -40,6 +40,25 @@ def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
                    help="joint-space motion model of the arms")
 
 
+def add_monitor_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--monitor", metavar="HOST:PORT",
+                   help="start the live browser monitor (its own process), the page at http://HOST:PORT/")
+    p.add_argument("--monitor-allow-remote", action="store_true",
+                   help="let --monitor bind a non-local address (actions still need the run's token)")
+    p.add_argument("--monitor-linger-s", type=float, default=30.0,
+                   help="keep the monitor's page up this long after the run (default 30 s)")
+    p.add_argument("--monitor-token-file", help="where to write the run's action token (mode 0600)")
+
+
+def monitor_launcher(args: argparse.Namespace):
+    """The :class:`~rthshil.monitor.launch.MonitorLauncher` the options ask for, or None."""
+    if not getattr(args, "monitor", None):
+        return None
+    from ..monitor.launch import MonitorLauncher
+
+    return MonitorLauncher(args.monitor, args.monitor_allow_remote, args.monitor_linger_s, args.monitor_token_file)
+
+
 def add_cycle_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cycle-ms", type=float, default=DEFAULT_CYCLE_MS, choices=tuple(CYCLES_MS.values()),
                    help="the RSI cycle and command period: 4 (#IPO_FAST) or 12 (#IPO)")

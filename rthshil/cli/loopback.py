@@ -8,8 +8,8 @@ from pathlib import Path
 
 from ..actuators import ACTUATORS
 from ..config import ConfigError
-from .common import (add_cycle_arg, add_motion_model_arg, add_scenario_args, is_arm, options_for, positive,
-                     scenario_from_args, write_json)
+from .common import (add_cycle_arg, add_monitor_args, add_motion_model_arg, add_scenario_args, is_arm,
+                     monitor_launcher, options_for, positive, scenario_from_args, write_json)
 
 
 def add_parser(sub) -> None:
@@ -31,6 +31,7 @@ def add_parser(sub) -> None:
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="SCHED_FIFO priority for the process and its threads, where permitted (reported in the JSON)")
     p.add_argument("--quiet", action="store_true")
+    add_monitor_args(p)
     p.set_defaults(func=run)
 
 
@@ -64,14 +65,26 @@ def run(args: argparse.Namespace) -> int:
         if not 1 <= args.realtime_priority <= 99:
             raise ConfigError(f"--realtime-priority must be 1..99, got {args.realtime_priority}")
         realtime_report = realtime.apply(args.realtime_priority)  # before the threads start: they inherit it
+    launcher = monitor_launcher(args)  # its address checked before anything starts
+    monitor = None
+    if launcher is not None:
+        from ..monitor.launch import reference_at_command_period
+
+        def monitor(server, emulator):
+            return launcher.start(server, scenario.name, reference_at_command_period(server.task.scenario))
     try:
         result = asyncio.run(run_loopback(scenario, args.actuator, args.delay_ms, args.trials, opts, args.record,
                                           args.settle_s, args.return_s, None if args.quiet else print_progress,
-                                          cycle_ms=args.cycle_ms, space=args.space))
+                                          cycle_ms=args.cycle_ms, space=args.space, monitor=monitor))
     except LoopbackFault as exc:
         print(f"rthshil loopback: {exc}", file=sys.stderr)
         return 1
+    finally:
+        if launcher is not None:
+            launcher.close()
     out = result.as_dict()
+    if launcher is not None:
+        out["monitor"] = launcher.summary()
     if realtime_report is not None:
         out["realtime"] = realtime_report
     if args.plots:

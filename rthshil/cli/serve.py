@@ -8,7 +8,7 @@ import time
 from dataclasses import replace
 
 from ..hostport import parse_host_port
-from .common import write_json
+from .common import add_monitor_args, monitor_launcher, write_json
 
 
 def add_parser(sub) -> None:
@@ -25,6 +25,7 @@ def add_parser(sub) -> None:
     p.add_argument("--trials", type=int, help="trials of the rths task")
     p.add_argument("--axes", help="sine: in joint space on these axes, e.g. A1 or A1,A3 (needs AK in RECEIVE)")
     p.add_argument("--json", help="summary file (default: stdout)")
+    add_monitor_args(p)
     p.set_defaults(func=run)
 
 
@@ -52,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     space = eth.correction_space()
     if args.task == "rths":  # before the sensor is opened
         require_channels(eth, "rths", RthsTask.AXIS_NEEDS if space == "axis" else RthsTask.needs)
+    launcher = monitor_launcher(args)  # its address checked before the sensor opens
     report = realtime.apply(cfg.realtime.priority, cfg.realtime.cpus, cfg.realtime.lock_memory)
 
     async def serve() -> dict:
@@ -76,8 +78,13 @@ def run(args: argparse.Namespace) -> int:
             record = args.record or (str(cfg.path(srv.record_dir) / f"serve-{args.task}-{time.strftime('%Y%m%d-%H%M%S')}.csv")
                                      if args.task == "rths" else None)
             server = RsiServer(eth, task, robot, cfg.limits, cycle_s, srv.watchdog_ms * 1e-3, srv.message)
-            runner = ServerRunner(server, host, port, [Recorder(record)] if record else [], device=srv.interface,
-                                  handle_signals=True)
+            listeners = [Recorder(record)] if record else []
+            if launcher is not None:
+                from ..monitor.launch import reference_at_command_period
+
+                ref = reference_at_command_period(task.scenario) if args.task == "rths" else None
+                listeners.append(launcher.start(server, scenario.name if scenario else args.task, ref))
+            runner = ServerRunner(server, host, port, listeners, device=srv.interface, handle_signals=True)
             bound = await runner.start()
             print(f"rthshil serve: task {args.task} on {host}:{bound}, robot {robot}, cycle {srv.cycle_ms:g} ms, "
                   f"SENTYPE {eth.sentype}, Ethernet config {eth.path}", file=sys.stderr, flush=True)
@@ -87,6 +94,10 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if sensor is not None:
                 await sensor.stop()
+            if launcher is not None:
+                launcher.close()
+        if launcher is not None:
+            summary["monitor"] = launcher.summary()
         if sensor is not None:
             summary["sensor"] = sensor.summary()
         summary["realtime"] = report

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from ..config import ConfigError
-from ..record import FLAG_CLIPPED, FLAG_GAP, FLAG_STALE, FLAG_STOP, RowRing
+from ..record import FLAG_CLIPPED, FLAG_GAP, FLAG_HELD, FLAG_OPERATOR, FLAG_STALE, FLAG_STOP, RowRing
 from ..stats import Histogram
 from . import realtime
 from .codec import RobDecoder, RobMessage, Rejected, SenEncoder
@@ -190,6 +190,8 @@ class RsiServer(asyncio.DatagramProtocol):
         self.stop = False
         self.fault: str | None = None
         self._gc_frozen = False
+        self.operator_actions: list[dict] = []  # what the operator did from the monitor, in order
+        self._mark = 0  # record flags for the next row: an operator's action took effect
 
     def reset_session(self) -> None:
         self.ipoc0: int | None = None
@@ -302,6 +304,9 @@ class RsiServer(asyncio.DatagramProtocol):
         c.replies += 1
         lat = self.clock_ns() - t_ns
         self.latency.add(lat // 1000)
+        if self._mark:
+            flags |= self._mark
+            self._mark &= FLAG_HELD  # the action's bit once, the hold's on every row while it lasts
         self.ring.put((ipoc, self.robot_time, *self.task.record_row(), lat * 1e-3, flags))
 
     # -- the robot's clock -------------------------------------------------------------------------
@@ -456,6 +461,36 @@ class RsiServer(asyncio.DatagramProtocol):
         return out, clipped
 
     # -- housekeeping (off the hot path) ------------------------------------------------------------
+    def operator(self, action: str, source: str = "monitor") -> tuple[bool, str]:
+        """An operator's action: ``stop`` (Stop in the next reply: RSI_MOVECORR ends, the robot
+        stops where it is), ``abort`` (the present trial, not learned from), ``hold`` /
+        ``release`` (before the next trial). Called from housekeeping, never the hot path.
+        Marks the next record row (flag 16; 32 while held), logs it and keeps it for the summary.
+        Returns (accepted, what happened)."""
+        task = self.task
+        if action == "stop":
+            already = self.stop
+            self.stop = True
+            self.fault = self.fault or f"stopped by the operator ({source})"
+            ok, what = True, "Stop sent with every reply from now" + (" (it was already)" if already else "")
+        elif action == "abort" and hasattr(task, "operator_abort"):
+            what = task.operator_abort()
+            ok = what.startswith("trial ")
+        elif action in ("hold", "release") and hasattr(task, "operator_hold"):
+            ok, what = True, task.operator_hold(action == "hold")
+        elif action in ("abort", "hold", "release"):
+            ok, what = False, f"the {task.name} task has no trials to {action}"
+        else:
+            ok, what = False, f"unknown action {action!r}"
+        if ok:
+            held = bool(getattr(getattr(task, "driver", None), "held", False))
+            self._mark = FLAG_OPERATOR | (FLAG_HELD if held else 0)
+        entry = {"action": action, "source": source, "accepted": ok, "what": what,
+                 "robot_time_s": self.robot_time, "ipoc": self.last_ipoc}
+        self.operator_actions.append(entry)
+        (log.warning if ok else log.info)("operator %s from %s: %s", action, source, what)
+        return ok, what
+
     def check_watchdog(self, now: float) -> bool:
         if self.last_arrival is not None and now - self.last_arrival > self.watchdog_s:
             self.counters.watchdog += 1
@@ -508,5 +543,5 @@ class RsiServer(asyncio.DatagramProtocol):
             "record_overruns": self.ring.overruns, "robot": self.robot_host, "peer": list(self.peer or ()) or None,
             "kernel_filtered_sessions": c.connects,
             "fault": self.any_fault, "link_hint": self.link_hint(), "latency": self.latency.percentiles(),
-            "task": self.task.summary(),
+            "task": self.task.summary(), "operator_actions": list(self.operator_actions),
         }

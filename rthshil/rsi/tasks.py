@@ -262,19 +262,40 @@ class RthsTask:
         self._forces: list[float] = []
         self._row: tuple[float, ...] = NO_ROW
         self._spoiled: str | None = None
+        self.spoiled_trials = 0  # trials the host spoiled (a stale sensor): counted against max_repeats
         self.force_age = Histogram(100_000)  # age (us) of the force sample each step used (last bin: >= 100 ms)
 
     def _spoil(self, reason: str) -> None:
         """Abort the trial the host spoiled and run it again; past ``max_repeats``, a fault."""
         self._spoiled = None
         driver = self.driver
-        if driver.repeats >= self.force.max_repeats:
-            self.fault = f"{reason} (trial {driver.trial}; {driver.repeats} trials repeated already)"
+        if self.spoiled_trials >= self.force.max_repeats:
+            self.fault = f"{reason} (trial {driver.trial}; {self.spoiled_trials} trials repeated already)"
             driver.abort_trial(reason)
             driver.stop()
         else:
+            self.spoiled_trials += 1
             log.warning("trial %d spoiled: %s; aborted, not learned from, run again", driver.trial, reason)
             driver.abort_trial(reason, repeat=True)
+
+    # -- an operator's actions (from the monitor, on the housekeeping side) ----------------------
+    def operator_abort(self, reason: str = "aborted by the operator") -> str:
+        """Abort the present trial: not learned from, the robot returns to the start, the trial
+        is run again. Returns what happened, for the operator."""
+        driver = self.driver
+        if driver.phase != "trial":
+            return f"no trial running (phase {driver.phase}): nothing to abort"
+        n = driver.trial
+        driver.abort_trial(reason, repeat=True)
+        return f"trial {n} aborted, not learned from; it runs again after the return"
+
+    def operator_hold(self, held: bool) -> str:
+        """Hold the campaign before its next trial (a trial running ends first), or release it."""
+        self.driver.held = held
+        if held:
+            return ("held: the next trial waits at the start pose until released"
+                    + (f" (trial {self.driver.trial} runs to its end first)" if self.phase == "trial" else ""))
+        return "released: the next trial starts after its settle"
 
     @property
     def phase(self) -> str:
@@ -382,6 +403,6 @@ class RthsTask:
 
     def summary(self) -> dict:
         return {"task": self.name, "phase": self.phase, "command_period_s": self.scenario.solver.command_period_s,
-                "fault": self.fault, "repeated_trials": self.driver.repeats,
+                "fault": self.fault, "repeated_trials": self.driver.repeats, "held": self.driver.held,
                 "force_age_us": self.force_age.percentiles((50, 99, 99.9, 99.99)),
                 "trials": [r.as_dict() for r in self.results]}

@@ -1,0 +1,248 @@
+// rthshil monitor page: live over Server-Sent Events (/events), or a replay (/api/state, /api/window).
+// Units on the wire are SI; the charts show mm for displacements. No external resources.
+"use strict";
+(function () {
+  const WINDOW_S = 10;
+  const COLS = ["t", "phase", "trial", "k", "z", "zm", "zad", "e", "f", "fd", "fad", "zref", "fref", "lat", "flags"];
+  const PHASES = ["settle", "trial", "return", "done"];
+  const $ = (id) => document.getElementById(id);
+  const S = { cols: emptyCols(), trials: [], status: {}, meta: {}, events: [], samples: 0, mode: "connecting",
+              ended: false, updates: 0, fault: false, actions: { enabled: false } };
+  let dirty = true;
+
+  function emptyCols() { const c = {}; for (const n of COLS) c[n] = []; return c; }
+  const mm = (a) => a.map((v) => (v === null ? null : v * 1e3));
+  const fmt = (v, d) => (v === null || v === undefined ? "-"
+    : (typeof v === "number" ? (Number.isInteger(v) && !d ? String(v) : Number(v).toPrecision(d || 4)) : String(v)));
+
+  function setVal(id, v, digits) {
+    const el = $(id);
+    if (!el) return;
+    el.dataset.value = v === null || v === undefined ? "" : String(v);
+    el.textContent = typeof v === "number" && digits === 0 ? String(Math.round(v)) : fmt(v, digits);
+  }
+
+  // -- charts ------------------------------------------------------------------------------------
+  function width(el) { return Math.max(300, el.clientWidth - 4); }
+  function strip(id, series, height) {
+    const el = $(id);
+    const opts = {
+      width: width(el.parentElement), height: height || 170, scales: { x: { time: false } },
+      legend: { live: false }, cursor: { drag: { x: false, y: false } },
+      series: [{ label: "t (s)" }].concat(series.map((s) => ({ label: s[0], stroke: s[1], width: s[2] || 1.5,
+                                                                 dash: s[3], spanGaps: false }))),
+      axes: [{ label: "robot time (s)" }, {}],
+    };
+    return new uPlot(opts, [[]].concat(series.map(() => [])), el);
+  }
+  function pointsChart(id, label, stroke, logY) {
+    const el = $(id);
+    const opts = {
+      width: width(el.parentElement), height: 150, legend: { live: false },
+      scales: { x: { time: false }, y: logY ? { distr: 3 } : {} },
+      series: [{ label: "trial" }, { label: label, stroke: stroke, width: 1.5, points: { show: true, size: 7 } }],
+      axes: [{ label: "trial" }, {}],
+    };
+    return new uPlot(opts, [[], []], el);
+  }
+  const charts = {
+    z: strip("chart-z", [["z_ref", "#9aa3b5", 2, [6, 4]], ["z", "#1f4fb3"], ["z'meas", "#d9480f"], ["zad", "#2f9e44", 1]]),
+    e: strip("chart-e", [["e_track", "#7b2cbf"]], 120),
+    f: strip("chart-f", [["F_ref", "#9aa3b5", 2, [6, 4]], ["F'", "#d9480f"], ["Fd (NPC)", "#2f9e44"], ["F'ad", "#1f4fb3"]]),
+    conv: pointsChart("chart-conv", "e_rms_rel", "#1f4fb3", true),
+    energy: pointsChart("chart-energy", "NPC energy (J)", "#2f9e44", false),
+  };
+  const latEl = $("chart-lat");
+  charts.lat = new uPlot({
+    width: width(latEl.parentElement), height: 120, legend: { live: false }, scales: { x: { time: false } },
+    series: [{ label: "latency (us)" }, { label: "replies", stroke: "#1f4fb3", fill: "#1f4fb355",
+      paths: uPlot.paths.bars({ size: [0.9, 40] }), points: { show: false } }],
+    axes: [{ label: "reply latency bin start (us)" }, {}],
+  }, [[], []], latEl);
+
+  // -- state -------------------------------------------------------------------------------------
+  function appendRows(cols) {
+    const c = S.cols;
+    for (const n of COLS) { const src = cols[n] || []; for (let i = 0; i < src.length; i++) c[n].push(src[i]); }
+    const t = c.t;
+    if (t.length) {
+      const tEnd = t[t.length - 1];
+      let cut = 0;
+      while (cut < t.length && t[cut] < tEnd - WINDOW_S) cut++;
+      if (cut) for (const n of COLS) c[n].splice(0, cut);
+    }
+  }
+
+  function reset(doc) {
+    S.mode = doc.mode; S.meta = doc.meta || {}; S.status = doc.status || {}; S.trials = doc.trials || [];
+    S.events = doc.events || []; S.ended = !!doc.ended; S.actions = doc.actions || { enabled: false };
+    S.cols = emptyCols();
+    appendRows(doc.rows.cols);
+    S.samples = doc.rows.total || 0;
+    if (doc.replay) setupReplay(doc.replay);
+    renderEvents();
+    dirty = true;
+  }
+
+  function onRows(doc) { appendRows(doc.cols); S.samples = doc.total; S.updates++; dirty = true; }
+  function onEvent(e) { S.events.push(e); if (e.kind === "end") S.ended = true; renderEvents(); dirty = true; }
+
+  // -- rendering ---------------------------------------------------------------------------------
+  function render() {
+    const c = S.cols;
+    charts.z.setData([c.t, mm(c.zref), mm(c.z), mm(c.zm), mm(c.zad)]);
+    charts.e.setData([c.t, mm(c.e)]);
+    charts.f.setData([c.t, c.fref, c.f, c.fd, c.fad]);
+    const kept = S.trials.filter((r) => !r.repeated);
+    charts.conv.setData([kept.map((r) => r.trial), kept.map((r) => (r.e_rms_rel > 0 ? r.e_rms_rel : null))]);
+    charts.energy.setData([kept.map((r) => r.trial), kept.map((r) => r.npc_energy_j)]);
+    setVal("conv-points", kept.filter((r) => r.e_rms_rel > 0).length, 0);
+    const st = S.status;
+    if (st.latency_counts) {  // the bins up to the last one used
+      let last = st.latency_counts.length - 1;
+      while (last > 0 && !st.latency_counts[last]) last--;
+      charts.lat.setData([st.edges_us.slice(0, last + 2), st.latency_counts.slice(0, last + 2)]);
+    }
+    renderHeader();
+    renderLink();
+    renderTrials();
+  }
+
+  function renderHeader() {
+    const st = S.status, c = S.cols, n = c.t.length;
+    const mode = $("mode");
+    const faulted = S.events.some((e) => e.kind === "fault");
+    mode.textContent = S.mode === "replay" ? "REPLAY" : (S.ended ? "ENDED" : (S.mode === "live" ? "LIVE" : S.mode));
+    mode.className = "badge " + (faulted ? "fault" : (S.mode === "replay" ? "replay" : (S.ended ? "ended" : "live")));
+    $("scenario").textContent = S.meta.scenario || "";
+    const phase = n ? c.phase[n - 1] : st.phase;
+    $("phase").textContent = phase === null || phase === undefined ? "-" : (PHASES[phase] || "-");
+    const trial = n ? c.trial[n - 1] : st.trial;
+    setVal("trial", trial, 0);
+    setVal("trials", S.meta.trials || st.trials, 0);
+    const k = n ? c.k[n - 1] : null;
+    const cycles = S.meta.trial_cycles || 0;
+    $("progress").value = phase === 1 && cycles && k !== null ? Math.min(1, (k + 1) / cycles) : (phase === 3 ? 1 : 0);
+    $("held").hidden = !st.held;
+    setVal("samples", S.samples, 0);
+  }
+
+  function renderLink() {
+    const st = S.status;
+    setVal("lat-p50", st.latency_p50_us, 0); setVal("lat-p99", st.latency_p99_us, 0); setVal("lat-max", st.latency_max_us, 0);
+    setVal("replies", st.replies, 0); setVal("late", st.robot_late_packets, 0);
+    setVal("gaps", st.ipoc_gaps, 0); setVal("missed", st.cycles_missed, 0);
+    setVal("stale", st.stale_ipoc, 0); setVal("rejected", st.rejected, 0); setVal("clipped", st.clipped, 0);
+    setVal("invalid-force", st.invalid_force_samples, 0); setVal("force-age", st.force_age_p99_us, 0);
+    $("sensor-status").textContent = fmt(st.sensor_status_word);
+    $("sensor-flags").textContent = fmt(st.sensor_flags);
+    $("sensor-errors").textContent = [st.sensor_timeouts, st.sensor_errors, st.sensor_saturated].map((v) => fmt(v)).join(" / ");
+    $("feed-lost").textContent = fmt(st.feed_dropped) + " / " + fmt((S.feedLost || 0));
+  }
+
+  function renderTrials() {
+    const body = $("trial-table").tBodies[0];
+    if (body.rows.length === S.trials.length && !S.trialsDirty) return;
+    S.trialsDirty = false;
+    body.textContent = "";
+    for (const r of S.trials) {
+      const tr = body.insertRow();
+      tr.dataset.trial = String(r.trial);
+      tr.dataset.eRmsRel = r.e_rms_rel === null || r.e_rms_rel === undefined ? "" : String(r.e_rms_rel);
+      tr.dataset.npcEnergyJ = r.npc_energy_j === null || r.npc_energy_j === undefined ? "" : String(r.npc_energy_j);
+      if (r.repeated) tr.className = "repeated";
+      const cells = [r.trial, fmt(r.e_rms_rel, 4), r.e_max_m === null ? "-" : fmt(r.e_max_m * 1e3, 3),
+                     fmt(r.npc_max_force_n, 3), fmt(r.npc_energy_j, 3),
+                     r.learned === null || r.learned === undefined ? "-" : (r.learned ? "yes" : "no"),
+                     (r.repeated ? "repeated: " : "") + (r.reason || "")];
+      for (const v of cells) tr.insertCell().textContent = String(v);
+    }
+  }
+
+  function renderEvents() {
+    const ul = $("events");
+    ul.textContent = "";
+    for (const e of S.events.slice(-200).reverse()) {
+      const li = document.createElement("li");
+      li.className = e.kind;
+      li.textContent = (e.t === null || e.t === undefined ? "" : Number(e.t).toFixed(3) + " s  ") + e.kind.toUpperCase() + "  " + e.text;
+      ul.appendChild(li);
+    }
+  }
+
+  function frame() {
+    if (dirty) { dirty = false; render(); }
+    requestAnimationFrame(frame);
+  }
+
+  // -- live --------------------------------------------------------------------------------------
+  function live() {
+    const es = new EventSource("/events");
+    es.addEventListener("state", (m) => reset(JSON.parse(m.data)));
+    es.addEventListener("rows", (m) => onRows(JSON.parse(m.data)));
+    es.addEventListener("status", (m) => { S.status = JSON.parse(m.data); dirty = true; });
+    es.addEventListener("trial", (m) => { S.trials.push(JSON.parse(m.data)); dirty = true; });
+    es.addEventListener("event", (m) => onEvent(JSON.parse(m.data)));
+    es.addEventListener("meta", (m) => { S.meta = JSON.parse(m.data); dirty = true; });
+    es.onerror = () => { if (!S.ended) $("mode").textContent = "reconnecting"; };
+    let last = 0;
+    setInterval(() => { $("rate").textContent = String(S.updates - last); last = S.updates; }, 1000);
+  }
+
+  // -- replay ------------------------------------------------------------------------------------
+  function setupReplay(r) {
+    $("replay").hidden = false;
+    const sl = $("slider");
+    sl.min = String(r.t_min); sl.max = String(r.t_max); sl.value = String(Math.min(r.t_max, r.t_min + WINDOW_S));
+    $("slider-t").textContent = Number(sl.value).toFixed(2);
+    let pending = null;
+    sl.oninput = () => {
+      $("slider-t").textContent = Number(sl.value).toFixed(2);
+      clearTimeout(pending);
+      pending = setTimeout(() => loadWindow(Number(sl.value)), 60);
+    };
+    loadWindow(Number(sl.value));
+  }
+  async function loadWindow(t) {
+    const resp = await fetch("/api/window?t=" + encodeURIComponent(t) + "&span=" + WINDOW_S);
+    if (!resp.ok) return;
+    const doc = await resp.json();
+    S.cols = emptyCols();
+    appendRows(doc.cols);
+    S.windowRows = doc.total;
+    dirty = true;
+  }
+
+  // -- actions -----------------------------------------------------------------------------------
+  const CONFIRM = { stop: "Stop the robot now? RSI_MOVECORR ends with Stop; the run ends.",
+                    abort: "Abort the current trial? It is not learned from and runs again.",
+                    hold: "Hold before the next trial until released?", release: "Release the hold?" };
+  async function act(action) {
+    const out = $("action-result");
+    if (S.mode === "replay") { out.dataset.accepted = "false"; out.textContent = "a replay has no robot"; return; }
+    if (!window.confirm(CONFIRM[action])) { out.dataset.accepted = ""; out.textContent = action + ": cancelled"; return; }
+    out.dataset.accepted = ""; out.textContent = action + ": sent";
+    try {
+      const resp = await fetch("/api/action", { method: "POST", headers: { "Content-Type": "application/json" },
+        body: JSON.stringify({ action: action, token: $("token").value.trim() }) });
+      const doc = await resp.json();
+      out.dataset.accepted = String(resp.ok && !!doc.accepted);
+      out.dataset.status = String(resp.status);
+      out.textContent = action + ": " + (resp.ok ? doc.what : "refused (" + resp.status + "): " + (doc.error || doc.what));
+    } catch (err) {
+      out.dataset.accepted = "false"; out.textContent = action + ": " + err;
+    }
+  }
+  for (const b of document.querySelectorAll("#actions button")) b.addEventListener("click", () => act(b.dataset.action));
+  if (location.hash.startsWith("#token=")) $("token").value = decodeURIComponent(location.hash.slice(7));
+
+  window.addEventListener("resize", () => {
+    for (const ch of Object.values(charts)) ch.setSize({ width: width(ch.root.parentElement), height: ch.height });
+  });
+  window.rthshilMonitor = { S: S, charts: charts };
+
+  fetch("/api/state").then((r) => r.json()).then((doc) => {
+    if (doc.mode === "replay") { reset(doc); } else { live(); }
+  });
+  requestAnimationFrame(frame);
+})();
