@@ -40,12 +40,16 @@ class CellSensor:
     def valid_sample_at(self, t):
         return SimpleNamespace(t=t, wrench=(0.0, 0.0, self.cell.force_at(t), 0.0, 0.0, 0.0))
 
+    def summary(self):
+        return {"replies": 0}
 
-def server_trial(scenario, delay_s, cycle_s=0.004, trials=1, inject=None, task=None, max_cycles=20_000):
+
+def server_trial(scenario, delay_s, cycle_s=0.004, trials=1, inject=None, task=None, max_cycles=20_000, hook=None):
     """Run ``trials`` rths trials (or ``task``) through the real server against the cell.
 
     ``inject``: {k: [bytes, ...]} datagrams sent from the robot's address just before datagram k.
-    Returns (the trial rows of the server's record, the task, the server)."""
+    ``hook(k, server)`` is called before datagram k (a test's housekeeping), and with k = -1 at
+    the end. Returns (the trial rows of the server's record, the task, the server)."""
     cell = Cell(CartesianMotion("ideal"), delay_s, delay_s, cycle_s, scenario)
     task = task or RthsTask(scenario, CellSensor(cell), trials=trials, settle_s=0.0, return_s=0.0,
                             force=ForceChannel(), cycle_s=cycle_s)
@@ -61,6 +65,8 @@ def server_trial(scenario, delay_s, cycle_s=0.004, trials=1, inject=None, task=N
             cell.push_correction(t - cycle_s, (0.0, 0.0, corr))
             cell.advance_to(t + cycle_s)
         now[0] = round(t * 1e9)
+        if hook is not None:
+            hook(k, server)
         for extra in (inject or {}).get(k, []):
             server.datagram_received(extra, ("127.0.0.1", 50000))
         z = START_Z_MM + cell.measured_offset_mm(t)[2]
@@ -70,5 +76,7 @@ def server_trial(scenario, delay_s, cycle_s=0.004, trials=1, inject=None, task=N
         if len(tr.replies) > n:
             corr = float(re.search(r'<RKorr [^>]*Z="([-0-9.e]+)"', tr.replies[-1]).group(1))
         k += 1
+    if hook is not None:
+        hook(-1, server)  # the end of the run
     rows = server.ring.drain()
     return rows[rows[:, COL["phase"]] == 1], task, server

@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from ..hostport import parse_host_port
     from ..monitor.launch import check_listen
 
-    host, port = check_listen(args.listen, args.allow_remote, "--listen")
+    host, port = check_listen(args.listen, args.allow_remote, "--listen", "--allow-remote")
     if args.replay and args.server:
         raise ConfigError("monitor: --replay or --server, not both")
     if not args.replay and not args.server:

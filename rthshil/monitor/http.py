@@ -12,7 +12,8 @@ stream, which stays open). What is refused gets a 4xx and is counted by reason i
 * a ``Host`` that is not the address the server listens on (421: a page on another site that
   resolves its name to 127.0.0.1, DNS rebinding), an ``Origin`` that is not the page's own (403);
 * an unknown path (404), a method the path does not take (405);
-* more than :data:`MAX_CONNECTIONS` connections at once (503).
+* more than :data:`MAX_CONNECTIONS` connections at once (503); a handler's own error is a 500,
+  counted as ``handler_error`` and logged.
 
 Handlers are plain coroutines ``handler(request) -> Response``; an event stream is a
 ``Response`` with ``stream`` set, an async iterator of ready-encoded ``bytes`` chunks, written
@@ -138,6 +139,10 @@ class HttpServer:
         except HttpError as e:
             self.count(e.reason)
             resp = Response.json({"error": e.message}, e.status)
+        except Exception as exc:  # a handler's bug: a 500 and a log line, never a dead server
+            self.count("handler_error")
+            log.error("handler error: %r", exc)
+            resp = Response.json({"error": "internal error (logged by the monitor)"}, 500)
         except (ConnectionError, asyncio.IncompleteReadError):
             self.connections -= 1
             writer.close()

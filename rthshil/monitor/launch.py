@@ -40,12 +40,13 @@ def is_local(host: str) -> bool:
         return False
 
 
-def check_listen(listen: str, allow_remote: bool, option: str = "--monitor") -> tuple[str, int]:
+def check_listen(listen: str, allow_remote: bool, option: str = "--monitor",
+                 flag: str = "--monitor-allow-remote") -> tuple[str, int]:
     """``HOST:PORT`` of the page; a non-local address needs ``allow_remote`` (and a token)."""
     host, port = parse_host_port(listen, 8080, option)
     if not is_local(host) and not allow_remote:
         raise ConfigError(f"{option} {listen}: the monitor binds a non-local address only with "
-                          "--monitor-allow-remote (the page is then visible on that network; actions still "
+                          f"{flag} (the page is then visible on that network; actions still "
                           "need the token)")
     return host, port
 

@@ -58,7 +58,7 @@ class MonitorState:
 
     def __init__(self, mode: str = "live"):
         self.mode = mode
-        self.meta: dict = {"scenario": "", "command_period_s": math.nan, "trials": 0, "trial_cycles": 0}
+        self.meta: dict = {"scenario": "", "command_period_s": None, "trials": 0, "trial_cycles": 0}
         self.z_ref = np.zeros(0)
         self.f_ref = np.zeros(0)
         self._rows = np.zeros((0, len(COL)))
@@ -115,8 +115,8 @@ class MonitorState:
             self._pending.append(("meta", self.meta_doc()))
 
     def meta_doc(self) -> dict:
-        period = self.meta.get("command_period_s", math.nan)
-        t = (np.arange(len(self.z_ref)) * period).tolist() if len(self.z_ref) else []
+        period = self.meta.get("command_period_s")
+        t = (np.arange(len(self.z_ref)) * period).tolist() if len(self.z_ref) and period else []
         return self.meta | {"ref": {"t": t, "z": _clean(self.z_ref), "f": _clean(self.f_ref)}}
 
     def add_rows(self, rows: np.ndarray) -> None:
