@@ -46,7 +46,10 @@ _channels = itertools.count()
 
 
 class LoopbackFault(RuntimeError):
-    """The loopback could not run a trial (said in one line by the CLI)."""
+    """The loopback could not run a trial (said in one line by the CLI); :attr:`summary` is what
+    the run's parts reported (the CLI's JSON)."""
+
+    summary: dict | None = None
 
 
 @dataclass
@@ -158,7 +161,10 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
         dev_bus.shutdown()
     driver = task.driver
     if driver.first_record is None or driver.last_record is None:
-        raise LoopbackFault(f"the loopback ran no trial: {task.fault or server.fault or emu_summary.get('stop')}")
+        fault = LoopbackFault(f"the loopback ran no trial: {task.fault or server.fault or emu_summary.get('stop')}")
+        fault.summary = {"mode": "loopback", "fault": str(fault), "trials": [], "server": server_summary,
+                         "emulator": emu_summary, "sensor": sensor.summary()}
+        raise fault
     ref = reference_solution(task.scenario, method="LSODA", rtol=1e-8, atol=1e-10)
     campaign = CampaignResult(
         scenario.name, TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, actuator, actuator_options or {}),

@@ -193,6 +193,8 @@ def test_actions_need_the_token_and_take_effect_at_the_next_row(table1):
     stop_row = marked[-1]
     assert np.all(flags[stop_row:] & FLAG_STOP)
     assert server.any_fault == "stopped by the operator (monitor)"
+    stopped = task.results[-1]  # the trial the stop cut short is closed, not learned from
+    assert stopped.reason == "stopped by the operator" and not stopped.learned and not stopped.completed
     assert any(e["kind"] == "fault" and "operator" in e["text"] for e in mon.state.events)
 
 

@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
                                           cycle_ms=args.cycle_ms, space=args.space, monitor=monitor))
     except LoopbackFault as exc:
         print(f"rthshil loopback: {exc}", file=sys.stderr)
+        if exc.summary is not None and args.json:
+            write_json(args.json, exc.summary | ({"monitor": launcher.summary()} if launcher else {}))
         return 1
     finally:
         if launcher is not None:

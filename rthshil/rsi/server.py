@@ -472,6 +472,8 @@ class RsiServer(asyncio.DatagramProtocol):
             already = self.stop
             self.stop = True
             self.fault = self.fault or f"stopped by the operator ({source})"
+            if hasattr(task, "operator_stop"):
+                task.operator_stop()  # the trial running is closed, not learned from
             ok, what = True, "Stop sent with every reply from now" + (" (it was already)" if already else "")
         elif action == "abort" and hasattr(task, "operator_abort"):
             what = task.operator_abort()

@@ -289,6 +289,12 @@ class RthsTask:
         driver.abort_trial(reason, repeat=True)
         return f"trial {n} aborted, not learned from; it runs again after the return"
 
+    def operator_stop(self) -> None:
+        """The operator stopped the robot: a trial running is aborted (not learned from), and the
+        campaign ends there."""
+        self.driver.abort_trial("stopped by the operator")
+        self.driver.stop()
+
     def operator_hold(self, held: bool) -> str:
         """Hold the campaign before its next trial (a trial running ends first), or release it."""
         self.driver.held = held

@@ -1,0 +1,94 @@
+"""The monitor page in a real browser (headless Chromium) beside a real ``rthshil loopback``."""
+
+import urllib.request
+import json
+
+import pytest
+
+from .browser import MonitoredLoopback, have_browser, launch
+
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(not have_browser(), reason="needs Debian's chromium (apt-get install chromium) and "
+                                                  "playwright (pip install '.[browser]'): .ci/run installs both"),
+]
+
+
+@pytest.fixture()
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
+
+
+def _page(browser, url):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("dialog", lambda d: d.accept())  # the page confirms each action
+    page.goto(url)
+    return page, errors
+
+
+def test_the_page_shows_the_loopback_run_and_its_numbers_equal_the_json(browser, tmp_path):
+    run = MonitoredLoopback(tmp_path, "--trials", "2")
+    try:
+        page, errors = _page(browser, run.url)
+        # live: samples arrive while the run goes on
+        page.wait_for_function("() => Number(document.getElementById('samples').dataset.value) > 100", timeout=120_000)
+        assert run.proc.poll() is None
+        assert page.evaluate("() => window.rthshilMonitor.charts.z.data[0].length") > 0
+        code, out = run.finish()
+        assert code == 0, out.get("fault")
+        n = len(out["trials"])
+        page.wait_for_function(f"() => document.querySelectorAll('#trial-table tbody tr').length === {n} && "
+                               "document.getElementById('mode').textContent === 'ENDED'", timeout=60_000)
+        # the convergence plot has a point per trial of the campaign
+        kept = [t for t in out["trials"] if not t["repeated"]]
+        points = page.evaluate("() => window.rthshilMonitor.charts.conv.data[1].filter(v => v !== null).length")
+        assert points == len(kept) == 2
+        # the numbers on the page are the loopback's, to the last digit
+        shown = page.eval_on_selector_all("#trial-table tbody tr", "rs => rs.map(r => [r.dataset.trial, "
+                                          "r.dataset.eRmsRel, r.dataset.npcEnergyJ])")
+        assert [(int(a), float(b), float(c)) for a, b, c in shown] == \
+            [(t["trial"], t["e_rms_rel"], t["npc_energy_j"]) for t in out["trials"]]
+        lat = out["server"]["latency"]
+        for el, key in (("lat-p50", "p50_us"), ("lat-p99", "p99_us"), ("lat-max", "max_us")):
+            assert float(page.eval_on_selector(f"#{el}", "e => e.dataset.value")) == lat[key], el
+        assert int(float(page.eval_on_selector("#replies", "e => e.dataset.value"))) == out["server"]["replies"]
+        assert int(float(page.eval_on_selector("#samples", "e => e.dataset.value"))) == out["server"]["replies"]
+        assert not errors, errors
+    finally:
+        run.close()
+
+
+def test_stop_from_the_page_needs_the_token_and_stops_the_emulator(browser, tmp_path):
+    run = MonitoredLoopback(tmp_path, "--trials", "10")
+    try:
+        page, errors = _page(browser, run.url)
+        page.wait_for_function("() => document.getElementById('phase').textContent === 'trial'", timeout=120_000)
+        # without the token: refused, and the run goes on
+        page.click("#btn-stop")
+        page.wait_for_function("() => document.getElementById('action-result').dataset.accepted === 'false'",
+                               timeout=30_000)
+        assert page.eval_on_selector("#action-result", "e => e.dataset.status") == "403"
+        assert run.proc.poll() is None
+        health = json.loads(urllib.request.urlopen(run.url + "api/health", timeout=10).read())
+        assert health["http_rejected"].get("bad_token", 0) >= 1
+        # with it: the robot is stopped with the reply's Stop flag
+        page.fill("#token", run.token)
+        page.click("#btn-stop")
+        page.wait_for_function("() => document.getElementById('action-result').dataset.accepted === 'true'",
+                               timeout=30_000)
+        code, out = run.finish(120)
+        assert code == 1 and out["fault"] == "stopped by the operator (monitor)"
+        assert "Stop" in out["emulator"]["stop"]
+        assert [a["action"] for a in out["server"]["operator_actions"] if a["accepted"]] == ["stop"]
+        assert len(out["trials"]) < 10
+        page.wait_for_function("() => [...document.querySelectorAll('#events li.stop')].length > 0", timeout=30_000)
+        assert not errors, errors
+    finally:
+        run.close()
