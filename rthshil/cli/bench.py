@@ -20,6 +20,11 @@ def add_parser(sub) -> None:
     p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity", "soak"))
     p.add_argument("--minutes", type=float, default=10.0, help="soak: how long the emulated experiment runs")
     p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
+    p.add_argument("--monitor", action="store_true",
+                   help="rsi: without and with the browser monitor attached and --pages pages open")
+    p.add_argument("--pages", type=int, default=2, help="rsi --monitor: pages watching (headless Chromium)")
+    p.add_argument("--realtime-priority", type=int, metavar="N",
+                   help="rsi --monitor: run the server at SCHED_FIFO N, as deploy/rthshil.toml does (80)")
     p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
     p.add_argument("--emulate", action="store_true", help="latency: run against the emulator")
     add_motion_model_arg(p)
@@ -180,7 +185,17 @@ def run(args: argparse.Namespace) -> int:
         from ..rsi.bench import run as bench_rsi
 
         positive("--datagrams", args.datagrams)
-        write_json(args.json, bench_rsi(args.datagrams))
+        if args.monitor:
+            from ..rsi.bench import run_with_monitor
+
+            positive("--pages", args.pages)
+            if args.realtime_priority is not None and not 1 <= args.realtime_priority <= 99:
+                raise ConfigError(f"--realtime-priority must be 1..99, got {args.realtime_priority}")
+            write_json(args.json, run_with_monitor(args.datagrams, args.pages, priority=args.realtime_priority))
+            return 0
+        out = bench_rsi(args.datagrams)
+        out.pop("rtt_server_ns")
+        write_json(args.json, out)
         return 0
     if args.what == "nonlinearity":
         from ..analysis.bench import run as bench_nonlinearity

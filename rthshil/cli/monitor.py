@@ -18,7 +18,34 @@ def add_parser(sub) -> None:
     p.add_argument("--server", metavar="HOST:PORT", help="live: the run's feed socket (given by serve/loopback)")
     p.add_argument("--token-file", help="live: the run's action token (written by serve/loopback)")
     p.add_argument("--linger-s", type=float, default=30.0, help="live: keep serving this long after the run ends")
+    p.add_argument("--avoid-cpus", help="CPUs the real-time process is pinned to (comma-separated): not these")
+    p.add_argument("--nice", type=int, default=10, help="the monitor's niceness (default 10: below the run's)")
     p.set_defaults(func=run)
+
+
+def step_aside(avoid_cpus: str | None, nice: int) -> dict:
+    """Never compete with the real-time process this one was started from: normal scheduling
+    (a SCHED_FIFO parent's policy is inherited), niceness ``nice``, and off its pinned CPUs."""
+    import os
+
+    report = {}
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            report["sched"] = "SCHED_OTHER (from the run's real-time policy)"
+        report["nice"] = os.nice(max(0, nice) - os.nice(0))
+    except (OSError, AttributeError) as exc:
+        report["sched"] = f"unchanged: {exc}"
+    if avoid_cpus:
+        try:
+            avoid = {int(c) for c in avoid_cpus.split(",") if c.strip()}
+            free = set(range(os.cpu_count() or 1)) - avoid
+            if free:
+                os.sched_setaffinity(0, free)
+                report["cpus"] = sorted(free)
+        except (OSError, ValueError) as exc:
+            report["cpus"] = f"unchanged: {exc}"
+    return report
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
             token = read_token(args.token_file)
         except OSError as exc:
             raise ConfigError(f"--token-file {args.token_file}: {exc.strerror}") from None
+    if server is not None:
+        step_aside(args.avoid_cpus, args.nice)
     return asyncio.run(_serve(host, port, token, server, replay, args.linger_s))
 
 

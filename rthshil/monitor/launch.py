@@ -6,6 +6,9 @@ process (so that HTTP, JSON and the browsers' load never share the real-time int
 for its ``ready`` line (before the run's first datagram, never during it) and returns the
 :class:`~rthshil.monitor.feed.MonitorFeed` listener to attach to the runner.
 
+The monitor process steps aside first: normal scheduling and niceness 10 (a SCHED_FIFO run's
+policy is not inherited), and off the CPUs the run is pinned to.
+
 After the run the monitor stays up for ``linger_s`` (the page shows the final state), then
 exits by itself; it also exits when the feed has been silent for a minute (a killed server).
 """
@@ -87,6 +90,9 @@ class MonitorLauncher:
         cmd = [sys.executable, "-m", "rthshil", "monitor", "--listen", f"{self._host_text()}:{self.port}",
                "--server", f"127.0.0.1:{feed_port_here}", "--token-file", str(self.token_path),
                "--linger-s", f"{self.linger_s:g}"] + (["--allow-remote"] if self.allow_remote else [])
+        pinned = os.sched_getaffinity(0)
+        if len(pinned) < (os.cpu_count() or 1):  # the run is pinned (deploy's real-time tuning): not there
+            cmd += ["--avoid-cpus", ",".join(str(c) for c in sorted(pinned))]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, env=env,
                                      start_new_session=True)  # the terminal's Ctrl-C goes to the run, which ends it

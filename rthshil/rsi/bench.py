@@ -60,15 +60,19 @@ def _pct(x: list[float]) -> dict[str, float]:
     return percentiles(x, scale=1e-3)  # ns -> us
 
 
-def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S) -> dict:
+def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S, monitor_pages: int | None = None,
+        echo: bool = True, priority: int | None = None) -> dict:
+    """The bench; with ``monitor_pages`` the server runs with ``--monitor`` and that many pages
+    (headless Chromium where installed, else Server-Sent Events readers) watch it throughout."""
     tmp = Path(tempfile.mkdtemp(prefix="rthshil-bench-"))
     procs: list[subprocess.Popen] = []
+    pages: list = []
     try:
         echo_port = server_port = None
         echo_note = None
         gcc = shutil.which("gcc") or shutil.which("cc")
         seconds = int(datagrams * cycle_s * 2 + 20)
-        if gcc:
+        if gcc and echo:
             (tmp / "echo.c").write_text(C_ECHO)
             build = subprocess.run([gcc, "-O2", "-o", str(tmp / "echo"), str(tmp / "echo.c")], capture_output=True, text=True)
             if build.returncode == 0:
@@ -76,22 +80,36 @@ def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S) -> dict:
                 procs.append(subprocess.Popen([str(tmp / "echo"), str(echo_port), str(seconds)]))
             else:
                 echo_note = f"C echo did not build: {build.stderr.strip()[:200]}"
-        else:
+        elif echo:
             echo_note = "no C compiler: the echo baseline is skipped"
         server_port = _free_port()
         summary_path = tmp / "server.json"
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", f"127.0.0.1:{server_port}",
-             "--duration", str(datagrams * cycle_s + 3.0), "--json", str(summary_path)],
-            stderr=subprocess.DEVNULL))
+        watch = ["--monitor", "127.0.0.1:0", "--monitor-linger-s", "0"] if monitor_pages is not None else []
+        if priority is not None:  # the deployed real-time tuning ([realtime] priority)
+            (tmp / "rt.toml").write_text(f"[realtime]\npriority = {int(priority)}\n")
+            watch += ["--config", str(tmp / "rt.toml")]
+        stderr_path = tmp / "server.err"
+        with open(stderr_path, "w") as err:
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "rthshil", "serve", "--task", "hold", "--listen", f"127.0.0.1:{server_port}",
+                 "--duration", str(datagrams * cycle_s + 3.0), "--json", str(summary_path), *watch], stderr=err))
+        server_proc = procs[-1]
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1", 0))
         sock.settimeout(0.5)
+        watching = None
+        if monitor_pages is not None:
+            from ..monitor.pages import open_pages
+
+            url = _monitor_url(stderr_path)
+            pages = open_pages(url, monitor_pages, tmp)
+            watching = {"url": url, "pages": [p.kind for p in pages], "connected": _wait_clients(url, len(pages))}
         _wait_ready(sock, server_port)
         rtt_server: list[float] = []
         rtt_echo: list[float] = []
         matched = garbage = 0
         ipoc = 115859599
+        client_rt = _client_priority(priority)  # the robot's stand-in as well, for the loop only
         t_next = time.perf_counter()
         for i in range(datagrams):
             if i % 10 == 9:
@@ -118,7 +136,10 @@ def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S) -> dict:
                     pass
             t_next += cycle_s
             time.sleep(max(0.0, t_next - time.perf_counter()))
-        procs[-1].wait(timeout=30)
+        if client_rt is not None:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        health = _health(watching["url"]) if watching else None
+        server_proc.wait(timeout=30)
         server = json.loads(summary_path.read_text())
         client_server, client_echo = _pct(rtt_server), _pct(rtt_echo)
         ratio = (client_server["p99_us"] / client_echo["p99_us"]) if client_echo else None
@@ -131,12 +152,93 @@ def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S) -> dict:
             "pass": bool(ratio is not None and ratio <= 4.0 and matched == datagrams),
             "server_rejected": server["rejected"], "server_replies": server["replies"],
             "cpu_count": os.cpu_count(),
+            "monitor": None if watching is None else watching | {"health_at_end": health,
+                                                                 "feed": server.get("monitor")},
+            "rtt_server_ns": rtt_server, "server_realtime": server.get("realtime"),
+            "client_realtime": client_rt,
         }
     finally:
+        for page in pages:
+            page.close()
         for p in procs:
             if p.poll() is None:
                 p.kill()
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _client_priority(priority: int | None) -> str | None:
+    """SCHED_FIFO one below the server's for the client's send/receive loop (started after the
+    pages, which must not inherit it); None when not asked for or not permitted."""
+    if priority is None:
+        return None
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(max(1, priority - 1)))
+        return f"ok, priority {max(1, priority - 1)}"
+    except (OSError, AttributeError):
+        return None
+
+
+def _monitor_url(stderr_path: Path, timeout_s: float = 60.0) -> str:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        m = re.search(r"monitor: (http://127\.0\.0\.1:\d+/)", stderr_path.read_text())
+        if m:
+            return m.group(1)
+        time.sleep(0.1)
+    raise TimeoutError(f"the server's monitor did not start: {stderr_path.read_text()[-500:]}")
+
+
+def _health(url: str) -> dict | None:
+    import urllib.request
+
+    try:
+        return json.loads(urllib.request.urlopen(url + "api/health", timeout=5).read())
+    except OSError:
+        return None
+
+
+def _wait_clients(url: str, n: int, timeout_s: float = 60.0) -> int:
+    """Wait until ``n`` pages hold the event stream open; returns how many do."""
+    end = time.monotonic() + timeout_s
+    clients = 0
+    while time.monotonic() < end:
+        clients = (_health(url) or {}).get("clients", 0)
+        if clients >= n:
+            break
+        time.sleep(0.2)
+    return clients
+
+
+def run_with_monitor(datagrams: int = 2500, pages: int = 2, rounds: int = 2, priority: int | None = None) -> dict:
+    """The server's reply latency without and with the monitor attached and ``pages`` pages
+    open, in alternating runs (so that a change of the machine's load hits both alike);
+    ``priority``: the server at SCHED_FIFO, as deployed (``deploy/rthshil.toml``)."""
+    runs: dict[str, list[dict]] = {"without": [], "with": []}
+    for _ in range(rounds):
+        runs["without"].append(run(datagrams, echo=False, priority=priority))
+        runs["with"].append(run(datagrams, monitor_pages=pages, echo=False, priority=priority))
+
+    def pooled(kind: str) -> dict:
+        rtt = [x for r in runs[kind] for x in r.pop("rtt_server_ns")]
+        server_p99 = [r["server_measured"]["p99_us"] for r in runs[kind]]
+        return {"server_measured_p99_us": server_p99, "server_measured_p99_mean_us": sum(server_p99) / len(server_p99),
+                "server_measured_max_us": max(r["server_measured"]["max_us"] for r in runs[kind]),
+                "client_measured": _pct(rtt), "matching_replies": sum(r["matching_replies"] for r in runs[kind]),
+                "datagrams": datagrams * len(runs[kind])}
+
+    without, with_ = pooled("without"), pooled("with")
+    ratio = with_["server_measured_p99_mean_us"] / without["server_measured_p99_mean_us"]
+    client_ratio = with_["client_measured"]["p99_us"] / without["client_measured"]["p99_us"]
+    monitors = [r["monitor"] for r in runs["with"]]
+    return {
+        "benchmark": f"RSI reply latency without / with the monitor and {pages} pages open, 127.0.0.1, 4 ms",
+        "rounds": rounds, "without_monitor": without, "with_monitor": with_,
+        "p99_ratio_server_measured": ratio, "p99_ratio_client_measured": client_ratio, "target_ratio": 1.2,
+        "pass": bool(ratio <= 1.2 and all(m["connected"] >= pages for m in monitors)),
+        "monitor_runs": monitors, "cpu_count": os.cpu_count(),
+        "server_realtime": runs["with"][0].get("server_realtime"),
+        "client_realtime": runs["with"][0].get("client_realtime"),
+    }
 
 
 def _wait_ready(sock: socket.socket, port: int, timeout_s: float = 20.0) -> None:

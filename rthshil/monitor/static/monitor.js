@@ -41,7 +41,7 @@
       width: width(el.parentElement), height: 150, legend: { live: false },
       scales: { x: { time: false }, y: logY ? { distr: 3 } : {} },
       series: [{ label: "trial" }, { label: label, stroke: stroke, width: 1.5, points: { show: true, size: 7 } }],
-      axes: [{ label: "trial" }, {}],
+      axes: [{ label: "trial", incrs: [1, 2, 5, 10, 20, 50, 100] }, {}],
     };
     return new uPlot(opts, [[], []], el);
   }
