@@ -417,3 +417,47 @@ def test_rths_task_abort_outside_a_trial_says_so(table1):
     task = RthsTask(table1, CellSensor(None), trials=1, force=ForceChannel())
     assert task.operator_abort().startswith("no trial running")
     assert "held" in task.operator_hold(True) and task.driver.held
+
+
+def test_the_monitor_process_steps_aside_from_a_real_time_parent():
+    code = ("import os, json\n"
+            "try:\n"
+            "    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))\n"
+            "except PermissionError:\n"
+            "    print(json.dumps(None)); raise SystemExit\n"
+            "from rthshil.cli.monitor import step_aside\n"
+            "r = step_aside('0', 10)\n"
+            "print(json.dumps([os.sched_getscheduler(0) == os.SCHED_OTHER, os.nice(0), sorted(os.sched_getaffinity(0)), r]))\n")
+    out = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout)
+    if out is None:
+        pytest.skip("SCHED_FIFO not permitted to this user: nothing to step aside from")
+    other, nice, cpus, _ = out
+    assert other and nice == 10
+    if (os.cpu_count() or 1) > 1:
+        assert 0 not in cpus
+
+
+def test_monitor_replay_serves_the_record_until_terminated(table1, tmp_path):
+    import signal
+    import urllib.request
+
+    path, results = _virtual_record(table1, tmp_path, trials=2)
+    p = subprocess.Popen([sys.executable, "-m", "rthshil", "monitor", "--replay", str(path), "--listen", "127.0.0.1:0"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = p.stdout.readline()
+        assert line.startswith("rthshil-monitor ready"), p.stderr.read()
+        port = int(line.split("http=")[1].split()[0])
+        state = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/api/state", timeout=10).read())
+        assert state["mode"] == "replay" and len(state["trials"]) == 2
+        t1 = state["replay"]["t_max"]
+        w = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/api/window?t={t1}&span=1", timeout=10).read())
+        assert 240 <= w["total"] <= 260
+        req = urllib.request.Request(f"http://127.0.0.1:{port}/api/action", method="POST",
+                                     data=b'{"action":"stop","token":"x"}', headers={"Content-Type": "application/json"})
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(req, timeout=10)
+        assert e.value.code == 409  # a replay has no robot
+    finally:
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(20) == 0
