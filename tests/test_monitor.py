@@ -130,6 +130,7 @@ def _feed_run(table1, token, actions=None, trials=2, every=12):
             rows = server.ring.drain()
             rows_seen.append(rows)
             feed.on_rows(rows)
+            feed.on_tick()
             if k % 250 == 0:
                 feed.on_second(server.summary())
             mon.read()
@@ -225,6 +226,7 @@ def test_a_feed_without_a_monitor_counts_drops_and_never_raises(table1):
         feed = seen.setdefault("feed", MonitorFeed(server, rt, addr, "t", None, "x"))
         if k % 12 == 0:
             feed.on_rows(server.ring.drain())
+            feed.on_tick()
 
     _, task, server = server_trial(table1, 0.008, trials=1, hook=hook)
     feed = seen["feed"]

@@ -92,3 +92,34 @@ def test_stop_from_the_page_needs_the_token_and_stops_the_emulator(browser, tmp_
         assert not errors, errors
     finally:
         run.close()
+
+
+def test_the_replay_page_moves_its_charts_with_the_slider(browser, tmp_path, table1):
+    import signal
+    import subprocess
+    import sys
+
+    from .test_monitor import _virtual_record
+
+    path, results = _virtual_record(table1, tmp_path, trials=3)
+    p = subprocess.Popen([sys.executable, "-m", "rthshil", "monitor", "--replay", str(path), "--listen", "127.0.0.1:0",
+                          "--scenario", "kist-table1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        port = int(p.stdout.readline().split("http=")[1].split()[0])
+        page, errors = _page(browser, f"http://127.0.0.1:{port}/")
+        page.wait_for_function("() => document.getElementById('mode').textContent === 'REPLAY' && "
+                               "document.querySelectorAll('#trial-table tbody tr').length === 3", timeout=60_000)
+        shown = page.eval_on_selector_all("#trial-table tbody tr", "rs => rs.map(r => Number(r.dataset.eRmsRel))")
+        assert shown == pytest.approx([r.e_rms_rel for r in results], rel=1e-6)
+        first = page.evaluate("() => window.rthshilMonitor.charts.z.data[0][0]")
+        t_max = float(page.eval_on_selector("#slider", "e => e.max"))
+        page.eval_on_selector("#slider", f"e => {{ e.value = '{t_max}'; e.dispatchEvent(new Event('input')); }}")
+        page.wait_for_function(f"() => window.rthshilMonitor.charts.z.data[0][0] > {first + 1.0}", timeout=30_000)
+        last = page.evaluate("() => { const t = window.rthshilMonitor.charts.z.data[0]; return t[t.length - 1]; }")
+        assert last == pytest.approx(t_max, abs=0.01)
+        # the reference is drawn in the replay too (--scenario)
+        assert page.evaluate("() => window.rthshilMonitor.charts.z.data[1].some(v => v !== null)")
+        assert not errors, errors
+    finally:
+        p.send_signal(signal.SIGTERM)
+        p.wait(20)

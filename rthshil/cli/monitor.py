@@ -87,11 +87,12 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--token-file {args.token_file}: {exc.strerror}") from None
     if server is not None:
         step_aside(args.avoid_cpus, args.nice)
-    return asyncio.run(_serve(host, port, token, server, replay, args.linger_s))
+    return asyncio.run(_serve(host, port, token, server, replay, args.linger_s, args.token_file))
 
 
-async def _serve(host, port, token, server, replay, linger_s: float) -> int:
+async def _serve(host, port, token, server, replay, linger_s: float, token_file: str | None = None) -> int:
     import asyncio
+    import os
     import signal
     import time
 
@@ -130,4 +131,9 @@ async def _serve(host, port, token, server, replay, linger_s: float) -> int:
                     break
     finally:
         await app.close()
+        if token_file:  # the run's token is no use once its monitor is gone
+            try:
+                os.unlink(token_file)
+            except OSError:
+                pass
     return 0

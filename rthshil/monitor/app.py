@@ -81,6 +81,7 @@ class MonitorApp:
         self.clients: set[_Client] = set()
         self.frames_dropped = 0
         self.frames_sent = 0
+        self.encode_errors = 0
         self.transport: asyncio.DatagramTransport | None = None
         self.feed_port: int | None = None
         self._acks: dict[int, asyncio.Future] = {}
@@ -137,7 +138,12 @@ class MonitorApp:
             await asyncio.sleep(TICK_S)
             updates = self.state.take_updates()
             if updates and self.clients:
-                frame = b"".join(_sse(name, doc) for name, doc in updates)
+                try:
+                    frame = b"".join(_sse(name, doc) for name, doc in updates)
+                except ValueError as exc:  # a value JSON cannot carry: this tick's frame is lost, not the stream
+                    self.encode_errors += 1
+                    log.error("monitor frame not encoded: %r", exc)
+                    continue
                 self._broadcast(frame)
 
     def _broadcast(self, frame: bytes) -> None:
@@ -168,7 +174,7 @@ class MonitorApp:
 
     def health(self) -> dict:
         return {"mode": self.state.mode, "clients": len(self.clients), "frames_sent": self.frames_sent,
-                "frames_dropped": self.frames_dropped, "http_rejected": dict(self.http.rejected),
+                "frames_dropped": self.frames_dropped, "encode_errors": self.encode_errors, "http_rejected": dict(self.http.rejected),
                 "http_served": self.http.served, "feed": dict(self.state.feed), "ended": self.state.ended}
 
     async def _window(self, req: Request) -> Response:

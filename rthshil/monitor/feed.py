@@ -3,7 +3,8 @@ operator's actions.
 
 :class:`MonitorFeed` is a :class:`~rthshil.rsi.listener.Listener`: it runs on the server's
 housekeeping tick (every 50 ms), never on the datagram hot path. Each tick it sends the record
-rows since the last one, the trials that ended and the faults that appeared, packed by
+rows since the last one (``on_rows``), the trials that ended and the faults that appeared
+(``on_tick``), packed by
 :mod:`rthshil.monitor.wire` (no JSON, no HTTP here), and once a second the status. It sends with a
 non-blocking ``send`` on a UDP socket connected to the monitor process: a full buffer or a gone
 monitor drops the datagram, counted in ``dropped``; nothing ever waits for the monitor.
@@ -88,12 +89,15 @@ class MonitorFeed(Listener):
                              driver.loop.cycles if driver is not None else 0, z_ref, f_ref))
 
     def on_rows(self, rows: np.ndarray) -> None:
+        for i in range(0, len(rows), wire.MAX_ROWS):
+            self._send(wire.rows(self._next_seq(), rows[i:i + wire.MAX_ROWS]))
+
+    def on_tick(self) -> None:
+        """Every tick, datagrams from the robot or not (an action before RSI_ON, after a link loss)."""
         now = self.clock()
         if now - self._meta_at >= META_EVERY_S:
             self._meta_at = now
             self._meta()
-        for i in range(0, len(rows), wire.MAX_ROWS):
-            self._send(wire.rows(self._next_seq(), rows[i:i + wire.MAX_ROWS]))
         self._trials()
         self._faults()
         self._actions()

@@ -3,7 +3,7 @@
 Like python-can's ``Notifier``/``Listener``: the server's hot path only puts one record row per
 datagram into its ring (:class:`~rthshil.record.RowRing`); the runner
 (:class:`~rthshil.rsi.runner.ServerRunner`) drains the ring every housekeeping tick (50 ms) and
-hands the new rows to each listener, and once a second the server's status. A listener may
+hands the new rows to each listener, then ``on_tick``, and once a second the server's status. A listener may
 take its time there (write a file, publish to a monitor) without delaying a reply; one that
 raises is counted and detached, and the run goes on.
 """
@@ -18,6 +18,9 @@ class Listener:
 
     def on_rows(self, rows: np.ndarray) -> None:
         """The rows recorded since the last call (a copy: keep it if you like)."""
+
+    def on_tick(self) -> None:
+        """Every housekeeping tick (50 ms), rows or not, after :meth:`on_rows`."""
 
     def on_second(self, status: dict) -> None:
         """Once a second: the server's summary (counters, latency, fault, the task's state)."""

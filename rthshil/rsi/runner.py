@@ -205,6 +205,8 @@ class ServerRunner:
         if len(rows):
             for listener in list(self.listeners):
                 self._call(listener, "on_rows", rows)
+        for listener in list(self.listeners):
+            self._call(listener, "on_tick")
 
     def _status(self, seen: int) -> int:
         server = self.server
