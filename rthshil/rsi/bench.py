@@ -230,6 +230,10 @@ def run_with_monitor(datagrams: int = 2500, pages: int = 2, rounds: int = 2, pri
     ratio = with_["server_measured_p99_mean_us"] / without["server_measured_p99_mean_us"]
     client_ratio = with_["client_measured"]["p99_us"] / without["client_measured"]["p99_us"]
     monitors = [r["monitor"] for r in runs["with"]]
+    seconds = datagrams * DEFAULT_CYCLE_S
+    for m in monitors:  # frames each page got per second (the page's update rate)
+        sent = (m.get("health_at_end") or {}).get("frames_sent")
+        m["updates_per_s_per_page"] = sent / seconds / max(1, len(m["pages"])) if sent else None
     return {
         "benchmark": f"RSI reply latency without / with the monitor and {pages} pages open, 127.0.0.1, 4 ms",
         "rounds": rounds, "without_monitor": without, "with_monitor": with_,

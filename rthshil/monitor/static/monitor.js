@@ -8,18 +8,24 @@
   const $ = (id) => document.getElementById(id);
   const S = { cols: emptyCols(), trials: [], status: {}, meta: {}, events: [], samples: 0, mode: "connecting",
               ended: false, updates: 0, fault: false, actions: { enabled: false } };
-  let dirty = true;
+  let dirty = false;
+  let scheduled = false;
+  // one render per animation frame, and only when something changed: an idle page costs nothing
+  function markDirty() { dirty = true; if (!scheduled) { scheduled = true; requestAnimationFrame(frame); } }
 
   function emptyCols() { const c = {}; for (const n of COLS) c[n] = []; return c; }
   const mm = (a) => a.map((v) => (v === null ? null : v * 1e3));
   const fmt = (v, d) => (v === null || v === undefined ? "-"
     : (typeof v === "number" ? (Number.isInteger(v) && !d ? String(v) : Number(v).toPrecision(d || 4)) : String(v)));
 
+  // Writes only what differs from what is shown: every write makes the browser lay out and paint.
+  function setText(el, text) { if (el.textContent !== text) el.textContent = text; }
   function setVal(id, v, digits) {
     const el = $(id);
     if (!el) return;
-    el.dataset.value = v === null || v === undefined ? "" : String(v);
-    el.textContent = typeof v === "number" && digits === 0 ? String(Math.round(v)) : fmt(v, digits);
+    const value = v === null || v === undefined ? "" : String(v);
+    if (el.dataset.value !== value) el.dataset.value = value;
+    setText(el, typeof v === "number" && digits === 0 ? String(Math.round(v)) : fmt(v, digits));
   }
 
   // -- charts ------------------------------------------------------------------------------------
@@ -81,50 +87,70 @@
     S.samples = doc.rows.total || 0;
     if (doc.replay) setupReplay(doc.replay);
     renderEvents();
-    dirty = true;
+    changed.rows = changed.status = changed.trials = true;
+    markDirty();
   }
 
-  function onRows(doc) { appendRows(doc.cols); S.samples = doc.total; S.updates++; dirty = true; }
-  function onEvent(e) { S.events.push(e); if (e.kind === "end") S.ended = true; renderEvents(); dirty = true; }
+  function onRows(doc) { appendRows(doc.cols); S.samples = doc.total; S.updates++; touch("rows"); }
+  function onEvent(e) { S.events.push(e); if (e.kind === "end") S.ended = true; renderEvents(); markDirty(); }
 
   // -- rendering ---------------------------------------------------------------------------------
+  // What changed since the last render: only that is drawn again (a software-rendered page
+  // repaints what it touches; the strip charts are the only part that changes 20 times a second).
+  const changed = { rows: true, status: true, trials: true };
   function render() {
     const c = S.cols;
-    charts.z.setData([c.t, mm(c.zref), mm(c.z), mm(c.zm), mm(c.zad)]);
-    charts.e.setData([c.t, mm(c.e)]);
-    charts.f.setData([c.t, c.fref, c.f, c.fd, c.fad]);
-    const kept = S.trials.filter((r) => !r.repeated);
-    charts.conv.setData([kept.map((r) => r.trial), kept.map((r) => (r.e_rms_rel > 0 ? r.e_rms_rel : null))]);
-    charts.energy.setData([kept.map((r) => r.trial), kept.map((r) => r.npc_energy_j)]);
-    setVal("conv-points", kept.filter((r) => r.e_rms_rel > 0).length, 0);
+    if (changed.rows) {
+      charts.z.setData([c.t, mm(c.zref), mm(c.z), mm(c.zm), mm(c.zad)]);
+      charts.e.setData([c.t, mm(c.e)]);
+      charts.f.setData([c.t, c.fref, c.f, c.fd, c.fad]);
+    }
+    if (changed.trials) {
+      const kept = S.trials.filter((r) => !r.repeated);
+      charts.conv.setData([kept.map((r) => r.trial), kept.map((r) => (r.e_rms_rel > 0 ? r.e_rms_rel : null))]);
+      charts.energy.setData([kept.map((r) => r.trial), kept.map((r) => r.npc_energy_j)]);
+      setVal("conv-points", kept.filter((r) => r.e_rms_rel > 0).length, 0);
+      renderTrials();
+    }
     const st = S.status;
-    if (st.latency_counts) {  // the bins up to the last one used
-      let last = st.latency_counts.length - 1;
-      while (last > 0 && !st.latency_counts[last]) last--;
-      charts.lat.setData([st.edges_us.slice(0, last + 2), st.latency_counts.slice(0, last + 2)]);
+    if (changed.status) {
+      if (st.latency_counts) {  // the bins up to the last one used
+        let last = st.latency_counts.length - 1;
+        while (last > 0 && !st.latency_counts[last]) last--;
+        charts.lat.setData([st.edges_us.slice(0, last + 2), st.latency_counts.slice(0, last + 2)]);
+      }
+      renderLink();
     }
     renderHeader();
-    renderLink();
-    renderTrials();
+    changed.rows = changed.status = changed.trials = false;
   }
+  function touch(what) { changed[what] = true; markDirty(); }
 
+  let samplesShownAt = 0;
   function renderHeader() {
     const st = S.status, c = S.cols, n = c.t.length;
     const mode = $("mode");
     const faulted = S.events.some((e) => e.kind === "fault");
-    mode.textContent = S.mode === "replay" ? "REPLAY" : (S.ended ? "ENDED" : (S.mode === "live" ? "LIVE" : S.mode));
-    mode.className = "badge " + (faulted ? "fault" : (S.mode === "replay" ? "replay" : (S.ended ? "ended" : "live")));
-    $("scenario").textContent = S.meta.scenario || "";
+    setText(mode, S.mode === "replay" ? "REPLAY" : (S.ended ? "ENDED" : (S.mode === "live" ? "LIVE" : S.mode)));
+    const cls = "badge " + (faulted ? "fault" : (S.mode === "replay" ? "replay" : (S.ended ? "ended" : "live")));
+    if (mode.className !== cls) mode.className = cls;
+    setText($("scenario"), S.meta.scenario || "");
     const phase = n ? c.phase[n - 1] : st.phase;
-    $("phase").textContent = phase === null || phase === undefined ? "-" : (PHASES[phase] || "-");
+    setText($("phase"), phase === null || phase === undefined ? "-" : (PHASES[phase] || "-"));
     const trial = n ? c.trial[n - 1] : st.trial;
     setVal("trial", trial, 0);
     setVal("trials", S.meta.trials || st.trials, 0);
     const k = n ? c.k[n - 1] : null;
     const cycles = S.meta.trial_cycles || 0;
-    $("progress").value = phase === 1 && cycles && k !== null ? Math.min(1, (k + 1) / cycles) : (phase === 3 ? 1 : 0);
-    $("held").hidden = !st.held;
-    setVal("samples", S.samples, 0);
+    const progress = phase === 1 && cycles && k !== null ? Math.min(1, (k + 1) / cycles) : (phase === 3 ? 1 : 0);
+    const bar = $("progress");
+    if (Math.abs(bar.value - progress) >= 0.01 || (progress === 0) !== (bar.value === 0)) bar.value = progress;
+    if ($("held").hidden !== !st.held) $("held").hidden = !st.held;
+    const now = performance.now();
+    if (S.ended || S.mode === "replay" || now - samplesShownAt > 250) {  // a counter, 4 times a second
+      samplesShownAt = now;
+      setVal("samples", S.samples, 0);
+    }
   }
 
   function renderLink() {
@@ -134,16 +160,14 @@
     setVal("gaps", st.ipoc_gaps, 0); setVal("missed", st.cycles_missed, 0);
     setVal("stale", st.stale_ipoc, 0); setVal("rejected", st.rejected, 0); setVal("clipped", st.clipped, 0);
     setVal("invalid-force", st.invalid_force_samples, 0); setVal("force-age", st.force_age_p99_us, 0);
-    $("sensor-status").textContent = fmt(st.sensor_status_word);
-    $("sensor-flags").textContent = fmt(st.sensor_flags);
-    $("sensor-errors").textContent = [st.sensor_timeouts, st.sensor_errors, st.sensor_saturated].map((v) => fmt(v)).join(" / ");
-    $("feed-lost").textContent = fmt(st.feed_dropped) + " / " + fmt((S.feedLost || 0));
+    setText($("sensor-status"), fmt(st.sensor_status_word));
+    setText($("sensor-flags"), fmt(st.sensor_flags));
+    setText($("sensor-errors"), [st.sensor_timeouts, st.sensor_errors, st.sensor_saturated].map((v) => fmt(v)).join(" / "));
+    setText($("feed-lost"), fmt(st.feed_dropped) + " / " + fmt(S.feedLost || 0));
   }
 
   function renderTrials() {
     const body = $("trial-table").tBodies[0];
-    if (body.rows.length === S.trials.length && !S.trialsDirty) return;
-    S.trialsDirty = false;
     body.textContent = "";
     for (const r of S.trials) {
       const tr = body.insertRow();
@@ -171,8 +195,8 @@
   }
 
   function frame() {
+    scheduled = false;
     if (dirty) { dirty = false; render(); }
-    requestAnimationFrame(frame);
   }
 
   // -- live --------------------------------------------------------------------------------------
@@ -180,10 +204,10 @@
     const es = new EventSource("/events");
     es.addEventListener("state", (m) => reset(JSON.parse(m.data)));
     es.addEventListener("rows", (m) => onRows(JSON.parse(m.data)));
-    es.addEventListener("status", (m) => { S.status = JSON.parse(m.data); dirty = true; });
-    es.addEventListener("trial", (m) => { S.trials.push(JSON.parse(m.data)); dirty = true; });
+    es.addEventListener("status", (m) => { S.status = JSON.parse(m.data); touch("status"); });
+    es.addEventListener("trial", (m) => { S.trials.push(JSON.parse(m.data)); touch("trials"); });
     es.addEventListener("event", (m) => onEvent(JSON.parse(m.data)));
-    es.addEventListener("meta", (m) => { S.meta = JSON.parse(m.data); dirty = true; });
+    es.addEventListener("meta", (m) => { S.meta = JSON.parse(m.data); touch("rows"); });
     es.onerror = () => { if (!S.ended) $("mode").textContent = "reconnecting"; };
     let last = 0;
     setInterval(() => { $("rate").textContent = String(S.updates - last); last = S.updates; }, 1000);
@@ -210,7 +234,7 @@
     S.cols = emptyCols();
     appendRows(doc.cols);
     S.windowRows = doc.total;
-    dirty = true;
+    touch("rows");
   }
 
   // -- actions -----------------------------------------------------------------------------------
@@ -244,5 +268,4 @@
   fetch("/api/state").then((r) => r.json()).then((doc) => {
     if (doc.mode === "replay") { reset(doc); } else { live(); }
   });
-  requestAnimationFrame(frame);
 })();
