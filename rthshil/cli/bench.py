@@ -23,6 +23,7 @@ def add_parser(sub) -> None:
     p.add_argument("--monitor", action="store_true",
                    help="rsi: without and with the browser monitor attached and --pages pages open")
     p.add_argument("--pages", type=int, default=2, help="rsi --monitor: pages watching (headless Chromium)")
+    p.add_argument("--rounds", type=int, default=3, help="rsi --monitor: runs without and with, alternating")
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="rsi --monitor: run the server at SCHED_FIFO N, as deploy/rthshil.toml does (80)")
     p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
@@ -191,7 +192,8 @@ def run(args: argparse.Namespace) -> int:
             positive("--pages", args.pages)
             if args.realtime_priority is not None and not 1 <= args.realtime_priority <= 99:
                 raise ConfigError(f"--realtime-priority must be 1..99, got {args.realtime_priority}")
-            write_json(args.json, run_with_monitor(args.datagrams, args.pages, priority=args.realtime_priority))
+            positive("--rounds", args.rounds)
+            write_json(args.json, run_with_monitor(args.datagrams, args.pages, args.rounds, args.realtime_priority))
             return 0
         out = bench_rsi(args.datagrams)
         out.pop("rtt_server_ns")
