@@ -4,6 +4,7 @@ event stream in a thread (the monitor's load without the rendering)."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import threading
@@ -21,6 +22,20 @@ class ChromiumPage:
     def __init__(self, url: str, profile: Path, chromium: str):
         self.proc = subprocess.Popen([chromium, *CHROMIUM_ARGS, f"--user-data-dir={profile}", url],
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system) of this page's browser so far: every process of its
+        session (the browser, its renderer, GPU and utility processes)."""
+        tick = os.sysconf("SC_CLK_TCK")
+        total = 0
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[3]) == self.proc.pid:  # field 6, the session id (after pid and comm)
+                total += int(fields[11]) + int(fields[12])
+        return total / tick
 
     def close(self) -> None:
         if self.proc.poll() is None:
@@ -50,6 +65,9 @@ class StreamReaderPage:
                     self.bytes += len(chunk)
         except OSError:
             return
+
+    def cpu_s(self) -> float:
+        return float("nan")  # a thread of this process: not told apart
 
     def close(self) -> None:
         self._stop.set()

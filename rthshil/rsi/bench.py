@@ -110,7 +110,9 @@ def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S, monitor_pages: 
         matched = garbage = 0
         ipoc = 115859599
         client_rt = _client_priority(priority)  # the robot's stand-in as well, for the loop only
+        pages_cpu0 = [pg.cpu_s() for pg in pages]
         t_next = time.perf_counter()
+        t_loop = t_next
         for i in range(datagrams):
             if i % 10 == 9:
                 sock.sendto(GARBAGE[garbage % len(GARBAGE)], ("127.0.0.1", server_port))
@@ -138,6 +140,10 @@ def run(datagrams: int = 2500, cycle_s: float = DEFAULT_CYCLE_S, monitor_pages: 
             time.sleep(max(0.0, t_next - time.perf_counter()))
         if client_rt is not None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        if watching is not None:  # each page's share of one CPU while the datagrams went
+            loop_s = time.perf_counter() - t_loop
+            watching["page_cpu_percent"] = [round(100 * (pg.cpu_s() - c0) / loop_s, 1)
+                                            for pg, c0 in zip(pages, pages_cpu0)]
         health = _health(watching["url"]) if watching else None
         server_proc.wait(timeout=30)
         server = json.loads(summary_path.read_text())
