@@ -25,8 +25,18 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import scipy.sparse as sparse
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 from scipy.linalg import expm
+
+# A step matrix kept sparse when at most this share of its entries is nonzero (a matrix-vector
+# product with it then costs less than the dense one).
+SPARSE_DENSITY = 0.25
+# The exact step matrix of a sparse model: entries below this fraction of its largest are
+# dropped. Each is below the rounding of the sums it would add to (the state's entries are
+# added to in double precision, eps = 2.2e-16), so the step is unchanged to rounding; what is
+# left is banded and sparse for a chain or a shear building.
+EXACT_DROP = 1e-18
 
 
 @dataclass(frozen=True)
@@ -98,12 +108,19 @@ class LinearStepper:
     sampled (ode3: 0, 1/2, 3/4; exact: 0 and 1).
     """
 
-    def __init__(self, a: np.ndarray, bp: np.ndarray, bh: np.ndarray, h: float, method: str):
-        a, bp, bh = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (a, bp, bh))
+    def __init__(self, a, bp: np.ndarray, bh: np.ndarray, h: float, method: str):
+        """``a`` dense or ``scipy.sparse``; a sparse ``a`` gives a sparse ``phi`` where that is
+        cheaper (:data:`SPARSE_DENSITY`), else a dense one."""
+        is_sparse = sparse.issparse(a)
+        a = sparse.csr_matrix(a, dtype=float) if is_sparse else np.atleast_2d(np.asarray(a, dtype=float))
+        bp, bh = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (bp, bh))
         self.method = method
         self.h = h
         if method == "exact":
-            self.phi, gp, self.h_held = _exact_matrices(a, bp, bh, h)
+            self.phi, gp, self.h_held = _exact_matrices(a.toarray() if is_sparse else a, bp, bh, h)
+            if is_sparse:
+                big = np.abs(self.phi).max()
+                self.phi[np.abs(self.phi) < EXACT_DROP * big] = 0.0
             self.stage_times = np.array([0.0, 1.0])
             self.g = gp
         else:
@@ -115,6 +132,11 @@ class LinearStepper:
             self.g = np.stack(
                 [sum(g_stage[i] for i in range(len(tab.c)) if tab.c[i] == c) for c in times]
             )
+        self.phi = _sparse_if_cheaper(self.phi)
+
+    @property
+    def sparse(self) -> bool:
+        return sparse.issparse(self.phi)
 
     def prescribed_forcing(self, p: Callable[[np.ndarray], np.ndarray], t0: np.ndarray) -> np.ndarray:
         """Per-step prescribed contribution ``sum_c Gc p(t0 + c h)`` for many steps at once.
@@ -130,16 +152,70 @@ class LinearStepper:
     def step(self, s: np.ndarray, forcing: np.ndarray, u: np.ndarray) -> np.ndarray:
         return self.phi @ s + forcing + self.h_held @ u
 
+    def prescribed_matrix(self) -> np.ndarray:
+        """``[G_c0 | G_c1 | ...]`` (n, stages x m): times the step's stacked input samples it is
+        the prescribed contribution of one step (what :meth:`prescribed_forcing` sums)."""
+        return np.concatenate(list(self.g), axis=1)
+
+    def prescribed_samples(self, p: Callable[[np.ndarray], np.ndarray], t0: np.ndarray) -> np.ndarray:
+        """The inputs at each step's stage times, stacked as :meth:`prescribed_matrix` wants:
+        shape (len(t0), stages x m)."""
+        t0 = np.asarray(t0, dtype=float)
+        return np.concatenate([p(t0 + c * self.h) for c in self.stage_times], axis=1)
+
+
+def _sparse_if_cheaper(m):
+    """``m`` as CSR if at most :data:`SPARSE_DENSITY` of it is nonzero, else dense; subnormal
+    entries flushed to zero (they slow every product with them down, and add nothing)."""
+    if sparse.issparse(m):
+        m = sparse.csr_matrix(m)
+        m.data[np.abs(m.data) < np.finfo(float).tiny] = 0.0
+        m.eliminate_zeros()
+        return m if m.nnz <= SPARSE_DENSITY * m.shape[0] * m.shape[1] else m.toarray()
+    m = np.array(m, dtype=float)
+    m[np.abs(m) < np.finfo(float).tiny] = 0.0
+    if m.shape[0] >= 64 and np.count_nonzero(m) <= SPARSE_DENSITY * m.size:
+        return sparse.csr_matrix(m)
+    return m
+
+
+def spectral_radius(phi, steps: int = 4000, seed: int = 0) -> float:
+    """The largest |eigenvalue| of a step matrix: exactly (dense eigenvalues) up to 400 states;
+    beyond, the growth rate of ``steps`` steps from a random state (power iteration),
+    ``(|phi^N v| / |v|)^(1/N)``. That is what an experiment of N steps from a disturbed state
+    sees: above 1 a disturbance grows by the rate^N, the instability of an explicit method on
+    too stiff a model showing as a rate well above 1 within a few hundred steps. (ARPACK is
+    no help here: a lightly damped model's slow modes crowd the unit circle, where it does not
+    converge.)"""
+    n = phi.shape[0]
+    if n <= 400:
+        dense = phi.toarray() if sparse.issparse(phi) else phi
+        return float(np.max(np.abs(np.linalg.eigvals(dense))))
+    v = np.random.default_rng(seed).standard_normal(n)
+    v /= np.linalg.norm(v)
+    log_growth = 0.0
+    for _ in range(steps):
+        v = phi @ v
+        norm = float(np.linalg.norm(v))
+        if not norm > 0 or not np.isfinite(norm):
+            return 0.0 if norm == 0 else float("inf")
+        log_growth += np.log(norm)
+        v /= norm
+    return float(np.exp(log_growth / steps))
+
 
 def _rk_matrices(a, bp, bh, h, tab: Tableau):
-    """Run the tableau symbolically: every stage derivative is linear in s, p_i and u."""
+    """Run the tableau symbolically: every stage derivative is linear in s, p_i and u.
+    ``a`` may be sparse: the state's matrices then stay sparse (a banded ``a`` of a chain
+    gives a banded ``phi``, its band as wide as the method has stages)."""
     n, mp, mh = a.shape[0], bp.shape[1], bh.shape[1]
     stages = len(tab.b)
-    ks: list[np.ndarray] = []  # Ki = Ps s + sum_l Pp[l] p_l + Ph u
+    eye = sparse.identity(n, format="csr") if sparse.issparse(a) else np.eye(n)
+    ks: list = []  # Ki = Ps s + sum_l Pp[l] p_l + Ph u
     kp: list[np.ndarray] = []  # (stages, n, mp)
     kh: list[np.ndarray] = []
     for i in range(stages):
-        ys = np.eye(n)
+        ys = eye
         yp = np.zeros((stages, n, mp))
         yh = np.zeros((n, mh))
         for j in range(i):
@@ -149,11 +225,11 @@ def _rk_matrices(a, bp, bh, h, tab: Tableau):
                 yp = yp + w * kp[j]
                 yh = yh + w * kh[j]
         ks.append(a @ ys)
-        kpi = np.einsum("ab,lbc->lac", a, yp)
+        kpi = np.stack([a @ yp[l] for l in range(stages)])
         kpi[i] += bp
         kp.append(kpi)
         kh.append(a @ yh + bh)
-    phi = np.eye(n) + h * sum(bi * k for bi, k in zip(tab.b, ks))
+    phi = eye + h * sum(bi * k for bi, k in zip(tab.b, ks))
     gp = h * sum(bi * k for bi, k in zip(tab.b, kp))
     gh = h * sum(bi * k for bi, k in zip(tab.b, kh))
     return phi, gp, gh
@@ -169,6 +245,7 @@ def _exact_matrices(a, bp, bh, h):
     big[:n, n + 2 * mp :] = bh
     big[n : n + mp, n + mp : n + 2 * mp] = np.eye(mp) / h
     e = expm(big * h)
+    e[np.abs(e) < np.finfo(float).tiny] = 0.0  # subnormals: slow in every product, worth nothing
     phi = e[:n, :n]
     gam1 = e[:n, n : n + mp]  # integral of e^{A s} ds Bp
     gam2 = e[:n, n + mp : n + 2 * mp]  # the ramp's share

@@ -14,8 +14,9 @@ See ``docs/benchmark.md``.
 
 Two scenarios are built in: ``kist-table1`` (the paper's virtual runs) and ``kist-table2``
 (its experimental parameters). Any scenario can be written to and read from TOML; every
-parameter is a field, and a ``[numerical.matrices]`` table replaces the 1-DOF numerical
-substructure by a user's n-DOF linear model.
+parameter is a field, and a ``[numerical.matrices]`` table (or ``[numerical.matrices_files]``,
+the matrices in ``.npy``/``.mtx``/``.npz`` files) replaces the 1-DOF numerical substructure by a
+user's n-DOF linear model.
 """
 
 from __future__ import annotations
@@ -82,6 +83,25 @@ class MatrixModel:
 
 
 @dataclass(frozen=True)
+class MatrixFiles:
+    """The same n-DOF model as :class:`MatrixModel`, its matrices in files (large models).
+
+    Each field is a path, relative to the scenario file's folder: ``.npy`` (``numpy.save``, dense),
+    ``.mtx`` (Matrix Market, ``scipy.io.mmwrite``: kept sparse) or ``.npz``
+    (``scipy.sparse.save_npz``: kept sparse). The vectors may be ``.npy`` or ``.mtx`` too.
+    ``rthshil model shear-building`` writes such a set.
+    """
+
+    mass: str
+    damping: str
+    stiffness: str
+    base_stiffness: str
+    base_damping: str
+    constant_force: str
+    interface_dof: int = 0
+
+
+@dataclass(frozen=True)
 class Numerical:
     """The numerical substructure (the part the server integrates)."""
 
@@ -90,6 +110,7 @@ class Numerical:
     damping_n_s_per_m: float = 500.0
     rest_length_m: float = 0.2
     matrices: MatrixModel | None = None
+    matrices_files: MatrixFiles | None = None
 
 
 @dataclass(frozen=True)
@@ -185,6 +206,8 @@ class Scenario:
                 raise ConfigError(f"'{key}' must be positive, got {value}")
         if self.solver.command_every < 1 or self.solver.specimen_substeps < 1:
             raise ConfigError("'solver.command_every' and 'solver.specimen_substeps' must be >= 1")
+        if self.numerical.matrices is not None and self.numerical.matrices_files is not None:
+            raise ConfigError("numerical: give [numerical.matrices] or [numerical.matrices_files], not both")
 
     # -- derived quantities -------------------------------------------------------------
     @property
@@ -253,5 +276,10 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         )
     data = load_toml(path)
     data.setdefault("name", path.stem)
+    files = data.get("numerical", {}).get("matrices_files") if isinstance(data.get("numerical"), dict) else None
+    if isinstance(files, dict):  # relative to the scenario file, wherever it is run from
+        for key, value in files.items():
+            if isinstance(value, str) and not Path(value).is_absolute():
+                files[key] = str((path.parent / value).resolve())
     return from_mapping(Scenario, data)
 

@@ -14,61 +14,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sparse
 
-from .integrators import LinearStepper
+from .config import ConfigError
+from .integrators import METHODS, LinearStepper, spectral_radius
+from .linearmodel import LinearModel, as_sparse_if_structured
 from .scenario import Scenario
 
+# Models with more states than this step the prescribed input per step (a small product)
+# instead of keeping every step's forcing of the trial in memory.
+PRECOMPUTE_MAX_STATES = 64
+STABLE_RADIUS = 1.0 + 1e-9  # a step map's spectral radius above this grows without bound
+# Beyond 400 states the radius is a growth rate over one trial (power iteration), which a stable
+# model's transient (a non-normal step map) can lift a little above 1: unstable there means a
+# disturbance amplified more than this within one trial.
+GROWTH_LIMIT = 1e8
 
-@dataclass(frozen=True)
-class LinearModel:
-    """Matrices of the numerical substructure (SI units)."""
 
-    mass: np.ndarray
-    damping: np.ndarray
-    stiffness: np.ndarray
-    base_stiffness: np.ndarray
-    base_damping: np.ndarray
-    constant_force: np.ndarray
-    interface_dof: int
-
-    @property
-    def n(self) -> int:
-        return self.mass.shape[0]
-
-    @property
-    def selector(self) -> np.ndarray:
-        e = np.zeros(self.n)
-        e[self.interface_dof] = 1.0
-        return e
-
-    def static_displacement(self, zex: float, interface_force: float) -> np.ndarray:
-        """Heights (m) in static equilibrium for base height ``zex`` and a constant force."""
-        rhs = self.base_stiffness * zex + self.constant_force - self.selector * interface_force
-        return np.linalg.solve(self.stiffness, rhs)
-
-    def base_height_for(self, z_interface: float, interface_force: float) -> float:
-        """The base height whose static equilibrium puts the interface at ``z_interface``."""
-        unit = np.linalg.solve(self.stiffness, self.base_stiffness)[self.interface_dof]
-        if abs(unit) < 1e-12:
-            raise ValueError("the base does not move the interface statically (K^-1 kb = 0 there)")
-        offset = self.static_displacement(0.0, interface_force)[self.interface_dof]
-        return (z_interface - offset) / unit
-
-    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``s = [x, x']``; prescribed input ``p = [zex, zex']``; held input ``u = [1, F'ad]``."""
-        n = self.n
-        minv = np.linalg.inv(self.mass)
-        a = np.zeros((2 * n, 2 * n))
-        a[:n, n:] = np.eye(n)
-        a[n:, :n] = -minv @ self.stiffness
-        a[n:, n:] = -minv @ self.damping
-        bp = np.zeros((2 * n, 2))
-        bp[n:, 0] = minv @ self.base_stiffness
-        bp[n:, 1] = minv @ self.base_damping
-        bh = np.zeros((2 * n, 2))
-        bh[n:, 0] = minv @ self.constant_force
-        bh[n:, 1] = -minv @ self.selector
-        return a, bp, bh
+def stable_radius_limit(states: int, steps: int) -> float:
+    """The largest radius :func:`check_stable` accepts (see :data:`GROWTH_LIMIT`)."""
+    return STABLE_RADIUS if states <= 400 else float(np.exp(np.log(GROWTH_LIMIT) / max(1, steps)))
 
 
 def numerical_substructure(scenario: Scenario) -> LinearModel:
@@ -87,7 +52,11 @@ def numerical_substructure(scenario: Scenario) -> LinearModel:
         )
         if np.any(np.linalg.eigvalsh(0.5 * (model.mass + model.mass.T)) <= 0):
             raise ValueError("numerical.matrices.mass must be positive definite")
-        return model
+        return as_sparse_if_structured(model)
+    if num.matrices_files is not None:
+        from .models import load_matrix_files
+
+        return as_sparse_if_structured(load_matrix_files(num.matrices_files))
     k, d, mass = num.stiffness_n_per_m, num.damping_n_s_per_m, num.mass_kg
     return LinearModel(
         np.array([[mass]]),
@@ -136,6 +105,7 @@ class NumericalSubstructure:
         self.method = method or scenario.solver.integrator
         a, bp, bh = self.model.state_space()
         self.stepper = LinearStepper(a, bp, bh, self.dt, self.method)
+        self.spectral_radius = check_stable(self.stepper, a, bp, bh, self.dt, self.method, scenario.trial_steps)
         n = self.model.n
         self._iz, self._iv = self.model.interface_dof, n + self.model.interface_dof
         self.base = base_motion(scenario, self.model)
@@ -143,9 +113,16 @@ class NumericalSubstructure:
         self.initial_state = np.concatenate([x0, np.zeros(n)])
         steps = scenario.trial_steps
         t0 = np.arange(steps) * self.dt
-        self._forcing = self.stepper.prescribed_forcing(
-            lambda t: np.column_stack(self.base(t)), t0
-        )
+        base = lambda t: np.column_stack(self.base(t))  # noqa: E731
+        # Small models keep every step's prescribed forcing of the trial (one add per step);
+        # large ones keep the base motion at the stage times and one small matrix.
+        self._per_step = 2 * n > PRECOMPUTE_MAX_STATES
+        if self._per_step:
+            self._samples = self.stepper.prescribed_samples(base, t0)
+            self._g = _sparse_or_dense(self.stepper.prescribed_matrix())
+            self._forcing = self._samples  # its length is the trial's steps
+        else:
+            self._forcing = self.stepper.prescribed_forcing(base, t0)
         self._phi = self.stepper.phi
         self._h_one = self.stepper.h_held[:, 0].copy()
         self._h_force = self.stepper.h_held[:, 1].copy()
@@ -196,6 +173,50 @@ class NumericalSubstructure:
             z, v = self._zs, self._vs
             self._zs = p00 * z + p01 * v + self._f0[k] + c0 + h0 * force_ad
             self._vs = p10 * z + p11 * v + self._f1[k] + c1 + h1 * force_ad
+        elif self._per_step:
+            s = self._phi @ self._state
+            s += self._g @ self._samples[k]
+            s += self._h_one
+            s += self._h_force * force_ad
+            self._state = s
         else:
             self._state = self._phi @ self._state + self._forcing[k] + self._h_one + self._h_force * force_ad
         self.k = k + 1
+
+
+def _sparse_or_dense(m: np.ndarray):
+    """A (states x inputs) matrix as CSR when mostly zero (the base acts on few DOF)."""
+    return sparse.csr_matrix(m) if np.count_nonzero(m) <= 0.25 * m.size else m
+
+
+def check_stable(stepper: LinearStepper, a, bp, bh, dt: float, method: str, steps: int = 4000) -> float:
+    """The spectral radius of the step map; a :class:`ConfigError` when it exceeds 1 (the
+    explicit method is unstable for the model at this step: the experiment would diverge),
+    naming the integrators that are stable here and the step the chosen one would need."""
+    limit = stable_radius_limit(stepper.phi.shape[0], steps)
+    rho = spectral_radius(stepper.phi, steps)
+    if rho <= limit:
+        return rho
+    if method == "exact":
+        raise ConfigError(f"the numerical substructure itself is unstable (spectral radius of its exact step map "
+                          f"{rho:.6g} > 1): check its stiffness and damping matrices")
+    stable = []
+    for other in METHODS:
+        if other in (method, "exact"):
+            continue
+        if spectral_radius(LinearStepper(a, bp, bh, dt, other).phi, steps) <= limit:
+            stable.append(other)
+    stable.append("exact")  # the state-transition matrix is stable for any stable model
+    step = ""
+    h = dt
+    for _ in range(12):  # the largest step dt / 2^k (down to dt / 4096) at which the method is stable
+        h /= 2.0
+        if spectral_radius(LinearStepper(a, bp, bh, h, method).phi, steps) <= stable_radius_limit(
+                stepper.phi.shape[0], steps):
+            step = f"; or '{method}' at solver.dt_s = {h:.3g} s (with solver.command_every to keep the command period)"
+            break
+    raise ConfigError(
+        f"solver.integrator = '{method}' is unstable for this numerical substructure at solver.dt_s = {dt:g} s "
+        f"(spectral radius of its step map {rho:.6g} > 1: the experiment would diverge). Stable here: "
+        f"{', '.join(stable)}{step}.")
+

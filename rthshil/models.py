@@ -1,0 +1,131 @@
+"""Large numerical substructures: matrices from files, and a shear-building generator.
+
+:func:`load_matrix_files` reads a :class:`~rthshil.scenario.MatrixFiles` set (``.npy`` dense,
+``.mtx`` Matrix Market and ``.npz`` ``scipy.sparse`` kept sparse) into a
+:class:`~rthshil.substructure.LinearModel`, checking shapes, finiteness and a positive mass.
+
+:func:`shear_building` makes the model RTHS labs couple most, a shear building (a chain of
+storeys), hung from the moving base as the paper's mass is: storey 1 on a storey spring k and
+dashpot c below the base, storey i below storey i-1, the interface the last storey (which meets
+the specimen below it). Heights are absolute; every spring has rest length ``storey_height_m``,
+so ``constant_force`` holds gravity and the rest lengths. With n = 1 and the defaults it is the
+paper's 1-DOF substructure. Stiffness and damping are tridiagonal, the mass diagonal: the core
+steps it through sparse, banded matrices.
+:func:`write_model` writes it as a scenario TOML plus Matrix Market / ``.npy`` files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sparse
+
+from .config import ConfigError
+from .scenario import MatrixFiles
+from .linearmodel import LinearModel
+
+MATRICES = ("mass", "damping", "stiffness")
+VECTORS = ("base_stiffness", "base_damping", "constant_force")
+
+
+def _read(path: str, what: str):
+    p = Path(path)
+    try:
+        if p.suffix == ".npy":
+            return np.load(p, allow_pickle=False)
+        if p.suffix == ".mtx":
+            from scipy.io import mmread
+
+            return mmread(str(p))
+        if p.suffix == ".npz":
+            return sparse.load_npz(p)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"numerical.matrices_files.{what}: cannot read {p} ({exc})") from None
+    raise ConfigError(f"numerical.matrices_files.{what}: {p.name} is not .npy, .mtx or .npz")
+
+
+def load_matrix_files(files: MatrixFiles) -> LinearModel:
+    mats = {}
+    for name in MATRICES:
+        m = _read(getattr(files, name), name)
+        m = sparse.csr_matrix(m, dtype=float) if sparse.issparse(m) else np.asarray(m, dtype=float)
+        mats[name] = m
+    n = mats["stiffness"].shape[0]
+    for name, m in mats.items():
+        if m.shape != (n, n):
+            raise ConfigError(f"numerical.matrices_files.{name}: {m.shape[0]} x {m.shape[1]}, the stiffness is "
+                              f"{n} x {n}")
+        data = m.data if sparse.issparse(m) else m
+        if not np.all(np.isfinite(data)):
+            raise ConfigError(f"numerical.matrices_files.{name}: entries that are not finite")
+    vecs = {}
+    for name in VECTORS:
+        v = _read(getattr(files, name), name)
+        v = np.asarray(v.toarray() if sparse.issparse(v) else v, dtype=float).ravel()
+        if v.shape != (n,) or not np.all(np.isfinite(v)):
+            raise ConfigError(f"numerical.matrices_files.{name}: must be {n} finite entries, got {v.size}")
+        vecs[name] = v
+    if not 0 <= files.interface_dof < n:
+        raise ConfigError(f"numerical.matrices_files.interface_dof must be in 0..{n - 1}")
+    mass = mats["mass"]
+    diag = mass.diagonal() if sparse.issparse(mass) else np.diag(mass)
+    if np.any(diag <= 0):
+        raise ConfigError("numerical.matrices_files.mass: every diagonal entry must be positive")
+    return LinearModel(mass, mats["damping"], mats["stiffness"], vecs["base_stiffness"], vecs["base_damping"],
+                       vecs["constant_force"], files.interface_dof)
+
+
+def shear_building(n: int, storey_mass_kg: float = 9.6187, storey_stiffness_n_per_m: float = 10_000.0,
+                   storey_damping_n_s_per_m: float = 500.0, storey_height_m: float = 0.2,
+                   g: float = 9.81) -> LinearModel:
+    """An n-storey shear building hung from the moving base (see the module), the interface
+    its last storey."""
+    if n < 1:
+        raise ConfigError(f"a shear building needs at least 1 storey, got {n}")
+    for name, v in (("storey mass", storey_mass_kg), ("storey stiffness", storey_stiffness_n_per_m),
+                    ("storey height", storey_height_m)):
+        if not v > 0:
+            raise ConfigError(f"the {name} must be positive, got {v}")
+    if not storey_damping_n_s_per_m >= 0:
+        raise ConfigError(f"the storey damping must be zero or more, got {storey_damping_n_s_per_m}")
+
+    def chain(k: float) -> sparse.csr_matrix:
+        main = np.full(n, 2.0 * k)
+        main[-1] = k  # the top storey has no spring above it
+        off = np.full(n - 1, -k)
+        return sparse.diags([off, main, off], [-1, 0, 1], format="csr")
+
+    k, c, m, L = storey_stiffness_n_per_m, storey_damping_n_s_per_m, storey_mass_kg, storey_height_m
+    kb, cb = np.zeros(n), np.zeros(n)
+    kb[0], cb[0] = k, c
+    # the spring above storey i: -k (x_i - x_(i-1) + L) on it; the one below: +k (x_(i+1) - x_i + L)
+    f0 = np.full(n, -m * g - k * L)
+    f0[:-1] += k * L
+    return LinearModel(sparse.diags(np.full(n, m), format="csr"), chain(c), chain(k), kb, cb, f0, n - 1)
+
+
+def write_model(model: LinearModel, folder: str | Path, name: str, base_scenario: str = "kist-table1") -> Path:
+    """Write ``model`` into ``folder`` (Matrix Market matrices, ``.npy`` vectors) and a scenario
+    TOML using it, the rest of the scenario from ``base_scenario``; returns the TOML's path."""
+    from scipy.io import mmwrite
+
+    from .config import to_mapping
+    from .overrides import dump_toml
+    from .scenario import load_scenario
+
+    d = Path(folder)
+    d.mkdir(parents=True, exist_ok=True)
+    for mat in MATRICES:
+        mmwrite(str(d / f"{mat}.mtx"), sparse.csr_matrix(getattr(model, mat)), precision=17)
+    for vec in VECTORS:
+        np.save(d / f"{vec}.npy", np.asarray(getattr(model, vec), dtype=float))
+    data = to_mapping(load_scenario(base_scenario))
+    data["name"] = name
+    num = data["numerical"]
+    num.pop("matrices", None)
+    num["matrices_files"] = {**{m: f"{m}.mtx" for m in MATRICES}, **{v: f"{v}.npy" for v in VECTORS},
+                             "interface_dof": model.interface_dof}
+    path = d / f"{name}.toml"
+    path.write_text(f"# {name}: written by rthshil model\n" + dump_toml(data))
+    return path
