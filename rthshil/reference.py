@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sparse
 from scipy.integrate import solve_ivp
 
 from .scenario import Scenario
@@ -69,7 +70,7 @@ def reference_solution(
     z to about 1e-12 m; LSODA is about ten times faster, which is why the virtual
     experiment uses it for its fidelity figures.
     """
-    if scenario.numerical.matrices is not None:
+    if scenario.numerical.matrices is not None or scenario.numerical.matrices_files is not None:
         return _reference_matrix(scenario, method, rtol, atol)
     num, sp = scenario.numerical, scenario.specimen
     g = scenario.g
@@ -117,15 +118,45 @@ def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float)
         dx = a @ x + bp @ np.array([zex, zexd]) + bh @ np.array([1.0, f])
         return np.concatenate([dx, [yd, (f - sp.mass_kg * g + fc) / sp.mass_kg]])
 
+    # The Jacobian: constant but for the contact force's two entries (Hunt-Crossley, y < 0),
+    # sparse for a sparse model. Given to the solver, it needs no finite differences of a
+    # 2n + 2 state (n + 1 evaluations of rhs each time it refactors).
+    ks, ds, m_exp = sp.stiffness_n_per_m, sp.damping_n_s_per_m, sp.mass_kg
+    couple = np.zeros(n2)
+    couple[iz], couple[iv] = ks, ds
+    col = bh[:, 1:2]
+    a_sp = sparse.csr_matrix(a)
+    top = sparse.hstack([a_sp + sparse.csr_matrix(col) @ sparse.csr_matrix(couple[None, :]),
+                         sparse.csr_matrix(col * -ks), sparse.csr_matrix(col * -ds)])
+    row_y = sparse.csr_matrix(np.concatenate([np.zeros(n2), [0.0, 1.0]])[None, :])
+    row_yd = np.concatenate([couple / m_exp, [-ks / m_exp, -ds / m_exp]])
+    jac_const = sparse.vstack([top, row_y, sparse.csr_matrix(row_yd[None, :])], format="lil")
+    dense_jac = method == "LSODA"  # LSODA takes a dense Jacobian only
+
+    def jac(t: float, s: np.ndarray):
+        y, yd = s[n2], s[n2 + 1]
+        if y < 0.0 and -y * (kc - lam * yd) > 0.0:
+            j = jac_const.copy()
+            j[n2 + 1, n2] += -(kc - lam * yd) / m_exp
+            j[n2 + 1, n2 + 1] += lam * y / m_exp
+        else:
+            j = jac_const
+        return j.toarray() if dense_jac else j.tocsc()
+
     x0 = model.static_displacement(base.zex0, scenario.static_interface_force_n)
     s0 = np.concatenate([x0, np.zeros(model.n), [scenario.y0, 0.0]])
-    t, states = _integrate_piecewise(rhs, s0, scenario, n2, method, rtol, atol)
+    # Measured on a 1000-DOF chain: with a sparse A a finite-difference Jacobian costs little
+    # (each rhs is a sparse product) and beats handing the solver the matrix (LSODA 0.29 s vs
+    # 0.87 s, Radau 2.4 s vs 7.1 s); with a dense A each rhs is a dense product, and the matrix
+    # saves the solver n + 1 of them at every refactorisation.
+    use_jac = not sparse.issparse(a)
+    t, states = _integrate_piecewise(rhs, s0, scenario, n2, method, rtol, atol, jac=jac if use_jac else None)
     z, zd, y, yd = states[iz], states[iv], states[n2], states[n2 + 1]
     force = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
     return ReferenceSolution(t, z, zd, y, force)
 
 
-def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol: float, atol: float):
+def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol: float, atol: float, jac=None):
     """solve_ivp from contact event to contact event; dense output sampled at dt."""
     # the trial's whole length (a whole number of command periods, see Scenario.trial_cycles)
     period, dt = scenario.trial_duration_s, scenario.solver.dt_s
@@ -144,9 +175,10 @@ def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol
 
         ground.terminal = True  # type: ignore[attr-defined]
         ground.direction = -1.0 if above else 1.0  # type: ignore[attr-defined]
+        extra = {"jac": jac} if jac is not None and method in ("Radau", "BDF", "LSODA") else {}
         sol = solve_ivp(
             rhs, (t0, period), s, method=method, rtol=rtol, atol=atol,
-            dense_output=True, events=ground,
+            dense_output=True, events=ground, **extra,
         )
         if not sol.success:
             raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")

@@ -1,0 +1,35 @@
+"""``rthshil model``: write large numerical substructures as files a scenario can name."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .common import write_json
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("model", help="write a large numerical substructure (matrices + scenario TOML)")
+    p.add_argument("kind", choices=("shear-building",), help="shear-building: n storeys hung from the moving base")
+    p.add_argument("--dofs", type=int, required=True, help="storeys (DOF)")
+    p.add_argument("--out", required=True, help="folder for the matrices (.mtx, .npy) and the scenario TOML")
+    p.add_argument("--name", help="scenario name (default shear-building-N)")
+    p.add_argument("--storey-mass-kg", type=float, default=9.6187)
+    p.add_argument("--storey-stiffness-n-per-m", type=float, default=10_000.0)
+    p.add_argument("--storey-damping-n-s-per-m", type=float, default=500.0)
+    p.add_argument("--storey-height-m", type=float, default=0.2)
+    p.add_argument("--base-scenario", default="kist-table1", help="the rest of the scenario (specimen, ILC, NPC, ...)")
+    p.add_argument("--json", help="result file (default: stdout)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..models import shear_building, write_model
+
+    model = shear_building(args.dofs, args.storey_mass_kg, args.storey_stiffness_n_per_m,
+                           args.storey_damping_n_s_per_m, args.storey_height_m)
+    name = args.name or f"shear-building-{args.dofs}"
+    path = write_model(model, args.out, name, args.base_scenario)
+    print(f"rthshil model: {name} ({args.dofs} DOF) in {path}; run it with --scenario {path}", file=sys.stderr)
+    write_json(args.json, {"scenario": str(path), "dofs": args.dofs, "interface_dof": model.interface_dof})
+    return 0
