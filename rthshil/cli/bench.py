@@ -1,4 +1,5 @@
-"""``rthshil bench``: benchmarks that print JSON (virtual, actuators, rsi, latency, nonlinearity)."""
+"""``rthshil bench``: benchmarks that print JSON (virtual, actuators, rsi, latency, nonlinearity, soak,
+substructure)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from .common import add_cycle_arg, add_motion_model_arg, check_actuators, is_arm
 
 def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print JSON")
-    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity", "soak"))
+    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity", "soak", "substructure"))
+    p.add_argument("--dofs", default="10,500,1000", help="substructure: the shear buildings' sizes")
     p.add_argument("--minutes", type=float, default=10.0, help="soak: how long the emulated experiment runs")
     p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
     p.add_argument("--monitor", action="store_true",
@@ -198,6 +200,17 @@ def run(args: argparse.Namespace) -> int:
         out = bench_rsi(args.datagrams)
         out.pop("rtt_server_ns")
         write_json(args.json, out)
+        return 0
+    if args.what == "substructure":
+        from ..bench_substructure import run as bench_substructure
+
+        try:
+            dofs = tuple(int(d) for d in args.dofs.split(","))
+        except ValueError:
+            raise ConfigError(f"--dofs takes sizes like 10,500,1000, got {args.dofs!r}") from None
+        for d in dofs:
+            positive("--dofs", d)
+        write_json(args.json, bench_substructure(dofs, repeat=args.repeat))
         return 0
     if args.what == "nonlinearity":
         from ..analysis.bench import run as bench_nonlinearity
