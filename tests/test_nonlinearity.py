@@ -167,3 +167,41 @@ def test_bench_nonlinearity_reports_the_time_per_record():
     row = out["records"][0]
     assert row["samples"] == 8192 and row["state"] == "baseline"
     assert 0 < row["score_s_min"] <= row["score_s_median"] and out["score_s_per_record"] == row["score_s_min"]
+
+
+def test_the_binned_density_is_the_gaussian_kde_and_finds_the_same_modes():
+    from scipy import stats
+
+    from rthshil.analysis.nonlinearity import density, modes
+
+    rng = np.random.default_rng(5)
+    for k in (1, 2, 3):
+        v = np.concatenate([rng.normal(4.0 * i, 0.5 + 0.3 * i, 6000 // k) for i in range(k)])
+        xs = np.linspace(v.min(), v.max(), 256)
+        direct = stats.gaussian_kde(v)(xs)
+        assert np.max(np.abs(density(v, xs) - direct)) < 1e-3 * direct.max()
+        assert modes(v) == k
+
+
+def test_the_score_is_the_same_for_any_blas_thread_count_and_any_number_of_workers():
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json\n"
+            "from dataclasses import replace\n"
+            "import numpy as np\n"
+            "from rthshil.analysis.nonlinearity import Settings, score\n"
+            "rng = np.random.default_rng(0)\n"
+            "u = rng.normal(size=3000)\n"
+            "y = np.convolve(u, [0.5, 0.3, 0.1], 'same') + 0.2 * np.tanh(3 * u)\n"
+            "out = [score(y, u, replace(Settings(max_iter=150), workers=w)).grad_std for w in (1, 2)]\n"
+            "print(json.dumps(out))\n")
+    results = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads)
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+        assert p.returncode == 0, p.stderr
+        results.append(json.loads(p.stdout))
+    assert results[0][0] == results[0][1] == results[1][0] == results[1][1]

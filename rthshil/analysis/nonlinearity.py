@@ -62,6 +62,7 @@ class Settings:
     l2: float = 1e-3  # weight decay; 1e-4 lets networks fit noise with curvature on smooth records
     max_iter: int = 800
     patience: int = 50
+    workers: int = 0  # processes training the seeds' networks: 0 = one per seed, at most one per CPU
 
     @property
     def own_lags(self) -> int:
@@ -197,17 +198,69 @@ def train(x: np.ndarray, y: np.ndarray, settings: Settings, seed: int,
     return net, w, best["val"] / max(float(np.var(yv)), 1e-300)
 
 
+KDE_BINS = 4096  # the binned density estimate's bins: far below its bandwidth, so it is the KDE
+
+
+def density(v: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """The Gaussian KDE of ``v`` (Scott's bandwidth, as ``scipy.stats.gaussian_kde``) at ``xs``,
+    by binning: a histogram of :data:`KDE_BINS` bins convolved with the Gaussian kernel, then
+    interpolated. With bins a few hundredths of the bandwidth it is the direct sum to within
+    3e-4 of the peak (and the same mode counts, in a test of 300 mixtures), in O(n + bins log bins) instead of O(n x grid)."""
+    from scipy.signal import fftconvolve
+
+    h = float(np.std(v, ddof=1)) * len(v) ** (-1.0 / 5.0)  # Scott's factor times the standard deviation
+    lo, hi = float(v.min()) - 4.0 * h, float(v.max()) + 4.0 * h
+    counts, edges = np.histogram(v, bins=KDE_BINS, range=(lo, hi))
+    width = edges[1] - edges[0]
+    half = int(np.ceil(4.0 * h / width))
+    u = np.arange(-half, half + 1) * width
+    kernel = np.exp(-0.5 * (u / h) ** 2) / (h * np.sqrt(2.0 * np.pi))
+    dens = fftconvolve(counts.astype(float), kernel, mode="same") / len(v)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    return np.interp(xs, centres, dens)
+
+
 def modes(values: np.ndarray, grid: int = 256) -> int:
     """Local maxima of a Gaussian KDE above 5 % of its peak."""
     v = values[np.isfinite(values)]
     if v.size < 10 or np.std(v) == 0:
         return 1
-    kde = stats.gaussian_kde(v)
     xs = np.linspace(v.min(), v.max(), grid)
-    d = kde(xs)
+    d = density(v, xs)
     peak = d.max()
     inner = (d[1:-1] > d[:-2]) & (d[1:-1] >= d[2:]) & (d[1:-1] > 0.05 * peak)
     return int(inner.sum() + (d[0] > d[1] and d[0] > 0.05 * peak) + (d[-1] > d[-2] and d[-1] > 0.05 * peak))
+
+
+def _fit_one(xs: np.ndarray, ys: np.ndarray, settings: Settings, seed: int, held: np.ndarray):
+    """One seed's network: its input gradients and validation NMSE, on one BLAS thread."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        net, w, val = train(xs, ys, settings, seed, held)
+        return net.input_gradients(w, xs), val
+
+
+def _fit_seeds(xs, ys, settings: Settings, held) -> list[tuple[np.ndarray, float]]:
+    """Every seed's network, in parallel processes where there are CPUs for them.
+
+    Each network is fitted on one BLAS thread: a multi-threaded BLAS sums in an order that
+    depends on the thread count, which L-BFGS-B then carries into a different fit (the score
+    changed with the thread count), and on these small matrices it is slower too. The seeds
+    are independent, so the result is the same for any number of workers."""
+    import os
+
+    seeds = list(settings.seeds)
+    n = settings.workers or min(len(seeds), os.cpu_count() or 1)
+    if n <= 1 or len(seeds) <= 1:
+        return [_fit_one(xs, ys, settings, seed, held) for seed in seeds]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("fork")  # the workers share the loaded modules and arrays
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+        return list(pool.map(_fit_one, [xs] * len(seeds), [ys] * len(seeds), [settings] * len(seeds), seeds,
+                             [held] * len(seeds)))
 
 
 def score(signal: np.ndarray, exogenous: np.ndarray | None = None, settings: Settings = Settings()) -> Score:
@@ -223,9 +276,8 @@ def score(signal: np.ndarray, exogenous: np.ndarray | None = None, settings: Set
     sx[sx == 0] = 1.0
     xs, ys = (x - mx) / sx, (y - my) / (sy if sy > 0 else 1.0)
     grads, nmse = [], []
-    for seed in settings.seeds:
-        net, w, val = train(xs, ys, settings, seed, held)
-        grads.append(net.input_gradients(w, xs))
+    for g, val in _fit_seeds(xs, ys, settings, held):
+        grads.append(g)
         nmse.append(val)
     per = []
     for i, name in enumerate(names):
