@@ -12,7 +12,6 @@ The motion command of the next trial is ``zad = z + dILC (+ Kp (z - z'meas))``.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from .scenario import IlcSettings
 
@@ -30,6 +29,8 @@ class IterativeLearningController:
             nyquist = 0.5 / sample_period_s
             if not 0.0 < settings.q_cut_hz < nyquist:
                 raise ValueError(f"ilc.q_cut_hz must lie in (0, {nyquist:g}) Hz")
+            from scipy import signal  # here, not at import: scipy.signal takes 0.4 s to load
+
             self._sos = signal.butter(settings.q_order, settings.q_cut_hz, fs=1.0 / sample_period_s, output="sos")
         elif not 0.0 < settings.q_scalar <= 1.0:
             raise ValueError("ilc.q_scalar must lie in (0, 1]")
@@ -38,7 +39,9 @@ class IterativeLearningController:
         """Q applied to a whole-trial signal."""
         if self._sos is None:
             return self.settings.q_scalar * x
-        return signal.sosfiltfilt(self._sos, x)
+        from scipy.signal import sosfiltfilt
+
+        return sosfiltfilt(self._sos, x)
 
     def update(self, e_track: np.ndarray) -> np.ndarray:
         """Eq. 1 with the tracking error of the trial just ended; returns the new dILC."""

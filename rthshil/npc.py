@@ -29,15 +29,16 @@ from __future__ import annotations
 
 import math
 
-from scipy import signal
-
 from .scenario import NpcSettings
 
 
 def first_order_lowpass(time_constant_s: float, dt_s: float) -> tuple[float, float]:
-    """Coefficients (a, b) of ``y[k+1] = a y[k] + b x[k]`` for 1/(T s + 1) under ZOH."""
-    num, den, _ = signal.cont2discrete(([1.0], [time_constant_s, 1.0]), dt_s, method="zoh")
-    return float(-den[1] / den[0]), float(num.ravel()[-1] / den[0])
+    """Coefficients (a, b) of ``y[k+1] = a y[k] + b x[k]`` for 1/(T s + 1) under ZOH:
+    ``a = exp(-dt/T)``, ``b = 1 - a`` (what ``scipy.signal.cont2discrete(..., method="zoh")``
+    gives, in closed form, to rounding; a test holds them equal, and a start-up does not import
+    scipy.signal). ``b`` by ``expm1``, exact to the last bit where ``1 - a`` would cancel."""
+    x = -dt_s / time_constant_s
+    return math.exp(x), -math.expm1(x)
 
 
 class PassivityController:

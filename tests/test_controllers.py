@@ -90,3 +90,15 @@ def test_npc_guard_bounds_the_force_where_the_total_power_crosses_zero():
 def test_npc_disabled_returns_zero():
     npc = PassivityController(NpcSettings(enabled=False), 0.001)
     assert _settled(npc, 0.01, 0.02, 10.0, 10.0) == 0.0
+
+
+@pytest.mark.parametrize("t_lp, dt", [(0.01, 0.001), (0.05, 0.001), (0.002, 0.004), (1.0, 1e-5)])
+def test_the_npc_filter_coefficients_are_the_zoh_discretisation(t_lp, dt):
+    from scipy import signal
+
+    from rthshil.npc import first_order_lowpass
+
+    num, den, _ = signal.cont2discrete(([1.0], [t_lp, 1.0]), dt, method="zoh")
+    a, b = first_order_lowpass(t_lp, dt)
+    assert a == pytest.approx(float(-den[1] / den[0]), rel=1e-14)
+    assert b == pytest.approx(float(num.ravel()[-1] / den[0]), rel=1e-12)
