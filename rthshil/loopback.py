@@ -31,7 +31,7 @@ import numpy as np
 from ftsensor import FTSensor, SimulatedSensor
 from rsi_emulator.emulator import Emulator, EmulatorSettings
 
-from .reference import reference_solution
+from .refcache import cached_reference
 from .rsi.cycle import DEFAULT_CYCLE_MS
 from .rsi.ethernet import default_config_path, load_ethernet_config
 from .rsi.listener import Listener
@@ -165,7 +165,7 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
         fault.summary = {"mode": "loopback", "fault": str(fault), "trials": [], "server": server_summary,
                          "emulator": emu_summary, "sensor": sensor.summary()}
         raise fault
-    ref = reference_solution(task.scenario, method="LSODA", rtol=1e-8, atol=1e-10)
+    ref = cached_reference(task.scenario)
     campaign = CampaignResult(
         scenario.name, TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, actuator, actuator_options or {}),
         list(driver.results), driver.last_record, driver.first_record, ref,

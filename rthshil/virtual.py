@@ -18,7 +18,8 @@ import numpy as np
 
 from .hybrid import HybridLoop, TrialRecord
 from .plant import Plant, VerticalMotion
-from .reference import ReferenceSolution, reference_solution
+from .reference import ReferenceSolution
+from .refcache import cached_reference
 from .scenario import Scenario
 from .specimen import Specimen
 from .transfer import LimitViolation
@@ -145,5 +146,5 @@ class VirtualExperiment:
 
 def run_campaign(scenario: Scenario, transfer: TransferSettings, trials: int, with_reference: bool = True,
                  progress=None, on_trial=None) -> CampaignResult:
-    ref = reference_solution(scenario, method="LSODA", rtol=1e-8, atol=1e-10) if with_reference else None
+    ref = cached_reference(scenario) if with_reference else None
     return VirtualExperiment(scenario, transfer).run(trials, ref, progress, on_trial)

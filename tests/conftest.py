@@ -17,3 +17,11 @@ def table1_reference(table1):
     from rthshil.reference import reference_solution
 
     return reference_solution(table1)
+
+
+def pytest_configure(config):
+    """The reference cache of the test run in a folder of its own (subprocesses inherit it)."""
+    import os
+    import tempfile
+
+    os.environ.setdefault("RTHSHIL_CACHE_DIR", tempfile.mkdtemp(prefix="rthshil-test-cache-"))

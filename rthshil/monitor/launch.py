@@ -56,10 +56,10 @@ def check_listen(listen: str, allow_remote: bool, option: str = "--monitor",
 
 def reference_at_command_period(scenario) -> tuple[np.ndarray, np.ndarray] | None:
     """The trial's reference z_ref (m), F_ref (N) at the command period, or None if it fails."""
-    from ..reference import reference_solution
+    from ..refcache import cached_reference
 
     try:
-        ref = reference_solution(scenario, method="LSODA", rtol=1e-8, atol=1e-10)
+        ref = cached_reference(scenario)
     except Exception:  # a scenario the reference cannot integrate: the page just has none
         return None
     every = scenario.solver.command_every

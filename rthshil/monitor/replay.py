@@ -123,9 +123,9 @@ class Replay:
         self.state = MonitorState("replay")
         self.state.ended = True
         if scenario is not None:
-            from ..reference import reference_solution
+            from ..refcache import cached_reference
 
-            ref = reference_solution(scenario, method="LSODA", rtol=1e-8, atol=1e-10)
+            ref = cached_reference(scenario)
             every = scenario.solver.command_every
             self.state.set_meta({"scenario": scenario.name, "command_period_s": scenario.solver.command_period_s,
                                  "trials": 0, "trial_cycles": scenario.trial_cycles + 1,
