@@ -32,7 +32,7 @@ import numpy as np
 from .ilc import IterativeLearningController
 from .npc import PassivityController
 from .scenario import Scenario
-from .substructure import NumericalSubstructure
+from .substructure import make_numerical
 
 
 @dataclass
@@ -109,7 +109,7 @@ class HybridLoop:
 
     def __init__(self, scenario: Scenario, method: str | None = None, command_limit_m: float = 0.1):
         self.scenario = scenario
-        self.numerical = NumericalSubstructure(scenario, method)
+        self.numerical = make_numerical(scenario, method)
         self.dt = scenario.solver.dt_s
         self.every = scenario.solver.command_every
         self.npc = PassivityController(scenario.npc, self.dt)

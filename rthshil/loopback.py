@@ -165,7 +165,7 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
         fault.summary = {"mode": "loopback", "fault": str(fault), "trials": [], "server": server_summary,
                          "emulator": emu_summary, "sensor": sensor.summary()}
         raise fault
-    ref = cached_reference(task.scenario)
+    ref = cached_reference(task.scenario) if task.scenario.numerical.opensees is None else None
     campaign = CampaignResult(
         scenario.name, TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, actuator, actuator_options or {}),
         list(driver.results), driver.last_record, driver.first_record, ref,

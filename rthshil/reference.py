@@ -70,6 +70,9 @@ def reference_solution(
     z to about 1e-12 m; LSODA is about ten times faster, which is why the virtual
     experiment uses it for its fidelity figures.
     """
+    if scenario.numerical.opensees is not None:
+        raise ValueError("no reference for an OpenSees substructure: the monolithic solution needs its "
+                         "equations, which the OpenSees model holds")
     if scenario.numerical.matrices is not None or scenario.numerical.matrices_files is not None:
         return _reference_matrix(scenario, method, rtol, atol)
     num, sp = scenario.numerical, scenario.specimen

@@ -102,6 +102,46 @@ class MatrixFiles:
 
 
 @dataclass(frozen=True)
+class OpenSeesModel:
+    """A numerical substructure in OpenSees (``openseespy``; the ``opensees`` extra).
+
+    ``script`` is a Python file (relative to the scenario file) that builds the model with
+    ``openseespy.opensees``, given to it as ``ops``: nodes, masses, materials, elements, the
+    base node fixed, gravity loads in load patterns. It runs no analysis. ``interface_node`` /
+    ``interface_dof`` is where F'ad acts (positive pulling the interface down: the load is
+    ``-F'ad`` along a DOF that points up) and where z, z'dot are read; ``base_node`` /
+    ``base_dof`` is moved by the base excitation (imposed displacement ``zex(t) - zex(0)``).
+    The analysis: OpenSees' own ``integrator`` (e.g. ``"Newmark 0.5 0.25"``, ``"HHT 0.9"``,
+    ``"CentralDifference"``), ``algorithm``, ``test`` and ``system``, each as the words of the
+    OpenSees command.
+    """
+
+    script: str
+    interface_node: int
+    base_node: int
+    interface_dof: int = 1
+    base_dof: int = 1
+    integrator: str = "Newmark 0.5 0.25"
+    algorithm: str = "Newton"
+    test: str = "NormDispIncr 1e-10 25"
+    system: str = "BandGeneral"
+
+    def __post_init__(self) -> None:
+        name = self.integrator.split()[0] if self.integrator.split() else ""
+        if name not in OPENSEES_INTEGRATORS:
+            raise ConfigError(f"numerical.opensees.integrator '{self.integrator}': not one of OpenSees' transient "
+                              f"integrators ({', '.join(OPENSEES_INTEGRATORS)})")
+        for what in ("interface_dof", "base_dof"):
+            if getattr(self, what) < 1:
+                raise ConfigError(f"numerical.opensees.{what} counts from 1, got {getattr(self, what)}")
+
+
+OPENSEES_INTEGRATORS = ("Newmark", "HHT", "GeneralizedAlpha", "TRBDF2", "TRBDF3", "Houbolt", "BackwardEuler",
+                        "CentralDifference", "ExplicitDifference", "NewmarkExplicit", "HHTExplicit", "KRAlphaExplicit",
+                        "AlphaOS", "ParkLMS3", "Bathe")
+
+
+@dataclass(frozen=True)
 class Numerical:
     """The numerical substructure (the part the server integrates)."""
 
@@ -111,6 +151,7 @@ class Numerical:
     rest_length_m: float = 0.2
     matrices: MatrixModel | None = None
     matrices_files: MatrixFiles | None = None
+    opensees: OpenSeesModel | None = None
 
 
 @dataclass(frozen=True)
@@ -206,8 +247,10 @@ class Scenario:
                 raise ConfigError(f"'{key}' must be positive, got {value}")
         if self.solver.command_every < 1 or self.solver.specimen_substeps < 1:
             raise ConfigError("'solver.command_every' and 'solver.specimen_substeps' must be >= 1")
-        if self.numerical.matrices is not None and self.numerical.matrices_files is not None:
-            raise ConfigError("numerical: give [numerical.matrices] or [numerical.matrices_files], not both")
+        given = [n for n in ("matrices", "matrices_files", "opensees") if getattr(self.numerical, n) is not None]
+        if len(given) > 1:
+            raise ConfigError(f"numerical: give one of [numerical.matrices], [numerical.matrices_files] and "
+                              f"[numerical.opensees], not {' and '.join(given)}")
 
     # -- derived quantities -------------------------------------------------------------
     @property
@@ -276,10 +319,14 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         )
     data = load_toml(path)
     data.setdefault("name", path.stem)
-    files = data.get("numerical", {}).get("matrices_files") if isinstance(data.get("numerical"), dict) else None
+    num = data.get("numerical") if isinstance(data.get("numerical"), dict) else {}
+    files = num.get("matrices_files")
     if isinstance(files, dict):  # relative to the scenario file, wherever it is run from
         for key, value in files.items():
             if isinstance(value, str) and not Path(value).is_absolute():
                 files[key] = str((path.parent / value).resolve())
+    ops = num.get("opensees")
+    if isinstance(ops, dict) and isinstance(ops.get("script"), str) and not Path(ops["script"]).is_absolute():
+        ops["script"] = str((path.parent / ops["script"]).resolve())
     return from_mapping(Scenario, data)
 

@@ -220,3 +220,14 @@ def check_stable(stepper: LinearStepper, a, bp, bh, dt: float, method: str, step
         f"(spectral radius of its step map {rho:.6g} > 1: the experiment would diverge). Stable here: "
         f"{', '.join(stable)}{step}.")
 
+
+def make_numerical(scenario: Scenario, method: str | None = None):
+    """The scenario's numerical substructure as a stepping object: an OpenSees model
+    (:class:`rthshil.opensees.OpenSeesSubstructure`) for ``[numerical.opensees]``, else the
+    built-in linear core (:class:`NumericalSubstructure`)."""
+    if scenario.numerical.opensees is not None:
+        from .opensees import OpenSeesSubstructure
+
+        return OpenSeesSubstructure(scenario)
+    return NumericalSubstructure(scenario, method)
+

@@ -146,5 +146,6 @@ class VirtualExperiment:
 
 def run_campaign(scenario: Scenario, transfer: TransferSettings, trials: int, with_reference: bool = True,
                  progress=None, on_trial=None) -> CampaignResult:
+    with_reference = with_reference and scenario.numerical.opensees is None  # no monolithic model to solve
     ref = cached_reference(scenario) if with_reference else None
     return VirtualExperiment(scenario, transfer).run(trials, ref, progress, on_trial)

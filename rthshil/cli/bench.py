@@ -19,7 +19,7 @@ from .common import add_cycle_arg, add_motion_model_arg, check_actuators, is_arm
 def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print JSON")
     p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity", "soak", "substructure",
-                                          "sweep"))
+                                          "sweep", "opensees"))
     p.add_argument("--dofs", default="10,500,1000", help="substructure: the shear buildings' sizes")
     p.add_argument("--minutes", type=float, default=10.0, help="soak: how long the emulated experiment runs")
     p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
@@ -201,6 +201,11 @@ def run(args: argparse.Namespace) -> int:
         out = bench_rsi(args.datagrams)
         out.pop("rtt_server_ns")
         write_json(args.json, out)
+        return 0
+    if args.what == "opensees":
+        from ..bench_opensees import run as bench_opensees
+
+        write_json(args.json, bench_opensees(repeat=args.repeat))
         return 0
     if args.what == "sweep":
         from ..sweep import bench as bench_sweep

@@ -19,13 +19,37 @@ def add_parser(sub) -> None:
     p.add_argument("--storey-damping-n-s-per-m", type=float, default=500.0)
     p.add_argument("--storey-height-m", type=float, default=0.2)
     p.add_argument("--base-scenario", default="kist-table1", help="the rest of the scenario (specimen, ILC, NPC, ...)")
+    p.add_argument("--opensees", action="store_true",
+                   help="as an OpenSees model script (rthshil[opensees]) instead of matrix files")
+    p.add_argument("--yield-force-n", type=float,
+                   help="--opensees: bilinear storey springs (Steel01) yielding at this force: a nonlinear frame")
+    p.add_argument("--integrator", default="Newmark 0.5 0.25", help="--opensees: OpenSees' integrator command")
     p.add_argument("--json", help="result file (default: stdout)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..config import ConfigError
     from ..models import shear_building, write_model
 
+    if args.yield_force_n is not None and not args.opensees:
+        raise ConfigError("--yield-force-n makes a nonlinear OpenSees model: add --opensees")
+    if args.yield_force_n is not None and not args.yield_force_n > 0:
+        raise ConfigError(f"--yield-force-n must be positive, got {args.yield_force_n}")
+    if args.opensees:
+        from ..opensees import write_opensees_model
+
+        shear_building(args.dofs, args.storey_mass_kg, args.storey_stiffness_n_per_m,
+                       args.storey_damping_n_s_per_m, args.storey_height_m)  # the same checks
+        name = args.name or f"opensees-shear-building-{args.dofs}"
+        path = write_opensees_model(args.dofs, args.out, name, args.base_scenario, args.integrator,
+                                    storey_mass_kg=args.storey_mass_kg,
+                                    storey_stiffness_n_per_m=args.storey_stiffness_n_per_m,
+                                    storey_damping_n_s_per_m=args.storey_damping_n_s_per_m,
+                                    storey_height_m=args.storey_height_m, yield_force_n=args.yield_force_n)
+        print(f"rthshil model: {name} (OpenSees, {args.dofs} storeys) in {path}", file=sys.stderr)
+        write_json(args.json, {"scenario": str(path), "dofs": args.dofs, "opensees": True})
+        return 0
     model = shear_building(args.dofs, args.storey_mass_kg, args.storey_stiffness_n_per_m,
                            args.storey_damping_n_s_per_m, args.storey_height_m)
     name = args.name or f"shear-building-{args.dofs}"
