@@ -10,15 +10,14 @@ velocity): what one 1 ms step of the hybrid loop pays for the substructure.
 
 from __future__ import annotations
 
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
+from .bench_substructure import BUDGET_US, time_steps
 from .opensees import OpenSeesSubstructure, write_opensees_model
 from .scenario import load_scenario
 
-BUDGET_US = 1000.0
 
 
 def run(sizes: tuple[int, ...] = (10, 100, 1000), steps: int = 1000, repeat: int = 3) -> dict:
@@ -34,14 +33,7 @@ def run(sizes: tuple[int, ...] = (10, 100, 1000), steps: int = 1000, repeat: int
                 t0 = time.perf_counter()
                 num = OpenSeesSubstructure(sc)
                 setup = time.perf_counter() - t0
-                blocks = []
-                for _ in range(repeat):
-                    num.reset()
-                    t0 = time.perf_counter()
-                    for _ in range(steps):
-                        num.step(base.static_interface_force_n + 1.0)
-                    blocks.append((time.perf_counter() - t0) / steps * 1e6)
-                us = statistics.median(blocks)
+                us = time_steps(num, base.static_interface_force_n + 1.0, steps, repeat)
                 rows.append({"storeys": n, "model": kind, "integrator": sc.numerical.opensees.integrator,
                              "algorithm": sc.numerical.opensees.algorithm, "us_per_step": round(us, 1),
                              "share_of_1ms_budget": round(us / BUDGET_US, 3), "fits_1ms": us < 0.5 * BUDGET_US,

@@ -27,6 +27,19 @@ from .substructure import NumericalSubstructure
 BUDGET_US = 1000.0  # the 1 kHz step
 
 
+def time_steps(num, force_n: float, steps: int, repeat: int) -> float:
+    """The median over ``repeat`` blocks of the cost (us) of one ``num.step(force_n)``, each
+    block from ``num.reset()``: any substructure with ``reset``/``step`` (built-in, OpenSees)."""
+    blocks = []
+    for _ in range(repeat):
+        num.reset()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            num.step(force_n)
+        blocks.append((time.perf_counter() - t0) / steps * 1e6)
+    return float(np.median(blocks))
+
+
 def run(dofs: tuple[int, ...] = (10, 500, 1000), steps: int = 1000, repeat: int = 3, virtual: bool = True) -> dict:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -38,14 +51,7 @@ def run(dofs: tuple[int, ...] = (10, 500, 1000), steps: int = 1000, repeat: int 
                 t0 = time.perf_counter()
                 num = NumericalSubstructure(replace(sc, solver=replace(sc.solver, integrator=method)))
                 setup = time.perf_counter() - t0
-                blocks = []
-                for _ in range(repeat):
-                    num.reset()
-                    t0 = time.perf_counter()
-                    for _ in range(steps):
-                        num.step(3.7)
-                    blocks.append((time.perf_counter() - t0) / steps * 1e6)
-                us = float(np.median(blocks))
+                us = time_steps(num, 3.7, steps, repeat)
                 rows.append({"dofs": n, "integrator": method, "us_per_step": round(us, 2),
                              "share_of_1ms_budget": round(us / BUDGET_US, 4), "setup_s": round(setup, 3),
                              "sparse_step": num.stepper.sparse, "spectral_radius": num.spectral_radius})
