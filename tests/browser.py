@@ -49,7 +49,8 @@ class MonitoredLoopback:
     def _read(self) -> None:
         for line in self.proc.stderr:  # type: ignore[union-attr]
             self.lines.append(line)
-            m = re.match(r"monitor: (http://127\.0\.0\.1:\d+/)", line)
+            # the launcher's line (with the pid); the monitor process writes its own to the same stderr
+            m = re.search(r"monitor: (http://127\.0\.0\.1:\d+/)  \(pid", line)
             if m:
                 self.url = m.group(1)
                 self._url.set()

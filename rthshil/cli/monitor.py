@@ -106,8 +106,10 @@ async def _serve(host, port, token, server, replay, linger_s: float, token_file:
         return 2
     print(f"rthshil-monitor ready http={http_port} feed={app.feed_port or 0}", flush=True)
     shown = f"[{host}]" if ":" in host else host
-    print(f"rthshil monitor: http://{shown}:{http_port}/" + (f" (replay of {replay.state.meta['record']})"
-                                                               if replay else ""), file=sys.stderr, flush=True)
+    # one write: the run that started this process writes to the same stderr
+    sys.stderr.write(f"rthshil monitor: http://{shown}:{http_port}/"
+                     + (f" (replay of {replay.state.meta['record']})" if replay else "") + "\n")
+    sys.stderr.flush()
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):

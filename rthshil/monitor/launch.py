@@ -98,9 +98,10 @@ class MonitorLauncher:
                                      start_new_session=True)  # the terminal's Ctrl-C goes to the run, which ends it
         http_port, feed_port = self._ready()
         self.url = f"http://{self._host_text()}:{http_port}/"
-        print(f"monitor: {self.url}  (pid {self.proc.pid})\n"
-              f"monitor token: {token}  (for stop/abort/hold; also in {self.token_path}, readable by you only)",
-              file=sys.stderr, flush=True)
+        sys.stderr.write(f"monitor: {self.url}  (pid {self.proc.pid})\n"
+                         f"monitor token: {token}  (for stop/abort/hold; also in {self.token_path}, readable by you "
+                         "only)\n")  # one write: the monitor process shares this stderr
+        sys.stderr.flush()
         self.feed = MonitorFeed(server, sock, ("127.0.0.1", feed_port), token, reference, scenario_name)
         return self.feed
 
