@@ -110,22 +110,30 @@ def write_model(model: LinearModel, folder: str | Path, name: str, base_scenario
     TOML using it, the rest of the scenario from ``base_scenario``; returns the TOML's path."""
     from scipy.io import mmwrite
 
-    from .config import to_mapping
-    from .overrides import dump_toml
-    from .scenario import load_scenario
-
     d = Path(folder)
     d.mkdir(parents=True, exist_ok=True)
     for mat in MATRICES:
         mmwrite(str(d / f"{mat}.mtx"), sparse.csr_matrix(getattr(model, mat)), precision=17)
     for vec in VECTORS:
         np.save(d / f"{vec}.npy", np.asarray(getattr(model, vec), dtype=float))
+    table = {**{m: f"{m}.mtx" for m in MATRICES}, **{v: f"{v}.npy" for v in VECTORS},
+             "interface_dof": model.interface_dof}
+    return write_scenario(d, name, base_scenario, "matrices_files", table)
+
+
+def write_scenario(folder: Path, name: str, base_scenario: str, kind: str, table: dict) -> Path:
+    """``folder/name.toml``: ``base_scenario`` with its numerical substructure replaced by the
+    ``[numerical.<kind>]`` table (``matrices_files`` or ``opensees``); returns its path."""
+    from .config import to_mapping
+    from .overrides import dump_toml
+    from .scenario import load_scenario
+
     data = to_mapping(load_scenario(base_scenario))
     data["name"] = name
     num = data["numerical"]
-    num.pop("matrices", None)
-    num["matrices_files"] = {**{m: f"{m}.mtx" for m in MATRICES}, **{v: f"{v}.npy" for v in VECTORS},
-                             "interface_dof": model.interface_dof}
-    path = d / f"{name}.toml"
+    for other in ("matrices", "matrices_files", "opensees"):
+        num.pop(other, None)
+    num[kind] = table
+    path = Path(folder) / f"{name}.toml"
     path.write_text(f"# {name}: written by rthshil model\n" + dump_toml(data))
     return path

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import runpy
+from pathlib import Path
 
 import numpy as np
 
@@ -227,27 +228,14 @@ def shear_building_script(n: int, storey_mass_kg: float = 9.6187, storey_stiffne
 
 
 def write_opensees_model(n: int, folder, name: str, base_scenario: str = "kist-table1",
-                         integrator: str = "Newmark 0.5 0.25", **kwargs) -> "Path":
+                         integrator: str = "Newmark 0.5 0.25", **kwargs) -> Path:
     """Write :func:`shear_building_script` and a scenario using it into ``folder``; returns the
     scenario TOML's path."""
-    from pathlib import Path
-
-    from .config import to_mapping
-    from .overrides import dump_toml
-    from .scenario import load_scenario
+    from .models import write_scenario
 
     d = Path(folder)
     d.mkdir(parents=True, exist_ok=True)
     (d / "model.py").write_text(shear_building_script(n, **kwargs))
-    data = to_mapping(load_scenario(base_scenario))
-    data["name"] = name
-    num = data["numerical"]
-    num.pop("matrices", None)
-    num.pop("matrices_files", None)
-    num["opensees"] = {"script": "model.py", "interface_node": n, "base_node": 0, "interface_dof": 1,
-                       "base_dof": 1, "integrator": integrator, "algorithm": "Newton",
-                       "test": "NormDispIncr 1e-10 25", "system": "BandGeneral"}
-    path = d / f"{name}.toml"
-    path.write_text(f"# {name}: written by rthshil model --opensees\n" + dump_toml(data))
-    return path
-
+    table = {"script": "model.py", "interface_node": n, "base_node": 0, "interface_dof": 1, "base_dof": 1,
+             "integrator": integrator, "algorithm": "Newton", "test": "NormDispIncr 1e-10 25", "system": "BandGeneral"}
+    return write_scenario(d, name, base_scenario, "opensees", table)

@@ -111,7 +111,7 @@ class NumericalSubstructure:
         self.base = base_motion(scenario, self.model)
         x0 = self.model.static_displacement(self.base.zex0, scenario.static_interface_force_n)
         self.initial_state = np.concatenate([x0, np.zeros(n)])
-        steps = scenario.trial_steps
+        steps = self._steps = scenario.trial_steps
         t0 = np.arange(steps) * self.dt
         base = lambda t: np.column_stack(self.base(t))  # noqa: E731
         # Small models keep every step's prescribed forcing of the trial (one add per step);
@@ -120,7 +120,6 @@ class NumericalSubstructure:
         if self._per_step:
             self._samples = self.stepper.prescribed_samples(base, t0)
             self._g = _sparse_or_dense(self.stepper.prescribed_matrix())
-            self._forcing = self._samples  # its length is the trial's steps
         else:
             self._forcing = self.stepper.prescribed_forcing(base, t0)
         self._phi = self.stepper.phi
@@ -161,12 +160,12 @@ class NumericalSubstructure:
 
     @property
     def steps_left(self) -> int:
-        return len(self._forcing) - self.k
+        return self._steps - self.k
 
     def step(self, force_ad: float) -> None:
         """Advance one step with the interface force ``force_ad`` (N) held over it."""
         k = self.k
-        if k >= len(self._forcing):
+        if k >= self._steps:
             raise IndexError("the trial is over: reset() before stepping again")
         if self._scalar:
             p00, p01, p10, p11, c0, c1, h0, h1 = self._coef
@@ -211,8 +210,7 @@ def check_stable(stepper: LinearStepper, a, bp, bh, dt: float, method: str, step
     h = dt
     for _ in range(12):  # the largest step dt / 2^k (down to dt / 4096) at which the method is stable
         h /= 2.0
-        if spectral_radius(LinearStepper(a, bp, bh, h, method).phi, steps) <= stable_radius_limit(
-                stepper.phi.shape[0], steps):
+        if spectral_radius(LinearStepper(a, bp, bh, h, method).phi, steps) <= limit:
             step = f"; or '{method}' at solver.dt_s = {h:.3g} s (with solver.command_every to keep the command period)"
             break
     raise ConfigError(

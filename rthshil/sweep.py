@@ -159,9 +159,9 @@ def run_sweep(grid: Grid, out: str | Path, workers: int = 0, scheduler: str | No
               progress: Callable[[int, int, dict], None] | None = None) -> dict:
     """Run the points not yet in ``out``; returns the summary (and writes the table)."""
     store = Store(out)
-    points = grid.points()
-    todo = [(point_key(p, grid), p) for p in points if point_key(p, grid) not in store.done]
-    skipped = len(points) - len(todo)
+    keyed = [(point_key(p, grid), p) for p in grid.points()]
+    todo = [(k, p) for k, p in keyed if k not in store.done]
+    skipped = len(keyed) - len(todo)
     t0 = time.perf_counter()
     n = 0
     for key, point, figures in _execute(grid, todo, workers, scheduler):
@@ -171,9 +171,9 @@ def run_sweep(grid: Grid, out: str | Path, workers: int = 0, scheduler: str | No
         if progress:
             progress(n, len(todo), row)
     wall = time.perf_counter() - t0
-    rows = [store.done[point_key(p, grid)] for p in points if point_key(p, grid) in store.done]
+    rows = [store.done[k] for k, _ in keyed if k in store.done]
     table = write_table(rows, grid, Path(out))
-    return {"grid": grid.name, "points": len(points), "run": n, "skipped_done": skipped, "wall_s": wall,
+    return {"grid": grid.name, "points": len(keyed), "run": n, "skipped_done": skipped, "wall_s": wall,
             "points_per_s": n / wall if wall > 0 and n else None,
             "workers": workers or (os.cpu_count() or 1), "scheduler": scheduler, **table}
 

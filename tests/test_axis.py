@@ -3,7 +3,6 @@
 import asyncio
 import json
 import re
-import socket
 import subprocess
 import sys
 
@@ -14,6 +13,8 @@ from rthshil.rsi.ethernet import default_config_path, load_ethernet_config
 from rthshil.rsi.runner import ServerRunner
 from rthshil.rsi.server import RsiServer
 from rthshil.rsi.tasks import SineSettings, SineTask
+
+from .udppeers import answer_emulator
 
 AK = default_config_path("axis")
 
@@ -81,28 +82,10 @@ def test_a_joint_sine_on_a1_moves_a1_and_only_a1():
 
 def _peer_emulator(ak_values, cycles=60):
     """A server written from the formats, answering the emulator with fixed AK values."""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(3.0)
-    port = s.getsockname()[1]
-    emu = subprocess.Popen([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--ethernet-config",
-                            str(AK), "--actuator", "kr16", "--duration", str(cycles * 0.004), "--json", "-"],
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    last = None
     ak = " ".join(f'A{i + 1}="{v}"' for i, v in enumerate(ak_values))
-    try:
-        while emu.poll() is None:
-            try:
-                data, addr = s.recvfrom(4096)
-            except socket.timeout:
-                break
-            last = data.decode()
-            ipoc = re.search(r"<IPOC>(\d+)</IPOC>", last).group(1)
-            s.sendto(f'<Sen Type="ImFree"><EStr>p</EStr><AK {ak}/><Stop>0</Stop><IPOC>{ipoc}</IPOC></Sen>'.encode(),
-                     addr)
-    finally:
-        s.close()
-    return json.loads(emu.communicate(timeout=20)[0]), last
+    out, seen = answer_emulator(["--ethernet-config", str(AK), "--actuator", "kr16", "--duration", str(cycles * 0.004)],
+                                f"<EStr>p</EStr><AK {ak}/><Stop>0</Stop>", 3.0)
+    return json.loads(out), (seen[-1] if seen else None)
 
 
 def test_the_emulator_clamps_axis_corrections_at_axiscorr_and_stops_at_axiscorrmon():

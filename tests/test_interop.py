@@ -4,7 +4,6 @@ the RSI formats, not with rthshil's codec)."""
 import asyncio
 import json
 import re
-import socket
 import subprocess
 import sys
 import threading
@@ -18,6 +17,7 @@ from rthshil.rsi.server import RsiServer
 from rthshil.rsi.tasks import HoldTask
 
 from .conftest import DATA
+from .udppeers import answer_emulator, send_robot
 
 KUKA = DATA / "kuka_example_ethernet.xml"
 
@@ -42,30 +42,22 @@ def test_an_unknown_runtime_tag_names_its_line(tmp_path):
 
 def _controller(port, n, stop, replies):
     """A KR C4 as the RSI manual shows its datagram: every SEND group, Tech with odd spacing."""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(0.5)
-    for k in range(n):
-        if stop.is_set():
-            break
+
+    def message(k):
         ipoc = 4000 + 4 * k
-        msg = ('<Rob Type="KUKA">\r\n<RIst X="1200.0" Y="0.0" Z="900.0" A="0.0" B="180.0" C="0.0"/>'
-               '<RSol X="1200.0" Y="0.0" Z="900.0" A="0.0" B="180.0" C="0.0"/>'
-               '<AIPos A1="0.0" A2="-90.0" A3="90.0" A4="0.0" A5="0.0" A6="0.0"/>'
-               '<ASPos A1="0.0" A2="-90.0" A3="90.0" A4="0.0" A5="0.0" A6="0.0"/>'
-               '<EIPos E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
-               '<ESPos E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
-               '<MACur A1="0.1" A2="0.2" A3="0.3" A4="0.0" A5="0.0" A6="0.0"/>'
-               '<MECur E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
-               '<Delay D="0"/>' + _tech("C", 1, "0.00000", "  ") +
-               '<DiL>0</DiL><Digout o1="0" o2="0" o3="0"/><Source1>0.0</Source1><OvPro R="100"/>'
-               f'<IPOC>{ipoc}</IPOC></Rob>')
-        s.sendto(msg.encode(), ("127.0.0.1", port))
-        try:
-            replies.append((ipoc, s.recv(4096).decode()))
-        except socket.timeout:
-            pass
-    s.close()
+        return ipoc, ('<Rob Type="KUKA">\r\n<RIst X="1200.0" Y="0.0" Z="900.0" A="0.0" B="180.0" C="0.0"/>'
+                      '<RSol X="1200.0" Y="0.0" Z="900.0" A="0.0" B="180.0" C="0.0"/>'
+                      '<AIPos A1="0.0" A2="-90.0" A3="90.0" A4="0.0" A5="0.0" A6="0.0"/>'
+                      '<ASPos A1="0.0" A2="-90.0" A3="90.0" A4="0.0" A5="0.0" A6="0.0"/>'
+                      '<EIPos E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
+                      '<ESPos E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
+                      '<MACur A1="0.1" A2="0.2" A3="0.3" A4="0.0" A5="0.0" A6="0.0"/>'
+                      '<MECur E1="0.0" E2="0.0" E3="0.0" E4="0.0" E5="0.0" E6="0.0"/>'
+                      '<Delay D="0"/>' + _tech("C", 1, "0.00000", "  ") +
+                      '<DiL>0</DiL><Digout o1="0" o2="0" o3="0"/><Source1>0.0</Source1><OvPro R="100"/>'
+                      f'<IPOC>{ipoc}</IPOC></Rob>')
+
+    send_robot(port, n, stop, message, replies)
 
 
 async def test_serve_answers_kukas_example_datagram_with_its_tech_group():
@@ -85,31 +77,10 @@ async def test_serve_answers_kukas_example_datagram_with_its_tech_group():
 
 def test_the_emulator_speaks_kukas_example_config_and_reports_a_running_program():
     # a peer written from the formats: reads the emulator's <Rob>, answers with every RECEIVE element
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(5.0)
-    port = s.getsockname()[1]
-    emu = subprocess.Popen([sys.executable, "-m", "rsi_emulator", "--server", f"127.0.0.1:{port}", "--ethernet-config",
-                            str(KUKA), "--duration", "1", "--signal", "ProgStatus.R=3", "--json", "-"], stdout=subprocess.PIPE,
-                           stderr=subprocess.DEVNULL, text=True)
-    seen = []
-    try:
-        while True:
-            try:
-                data, addr = s.recvfrom(4096)
-            except socket.timeout:
-                break
-            text = data.decode()
-            ipoc = re.search(r"<IPOC>(\d+)</IPOC>", text).group(1)
-            seen.append(text)
-            s.sendto((f'<Sen Type="ImFree"><EStr>peer</EStr><RKorr X="0.0" Y="0.0" Z="0.5" A="0.0" B="0.0" C="0.0"/>'
-                      f'<DiO>0</DiO><FREE>0.0</FREE>{_tech("T", 2)}<Stop>0</Stop><IPOC>{ipoc}</IPOC></Sen>').encode(),
-                     addr)
-            if emu.poll() is not None:
-                break
-    finally:
-        s.close()
-    summary = json.loads(emu.communicate(timeout=20)[0])
+    out, seen = answer_emulator(["--ethernet-config", str(KUKA), "--duration", "1", "--signal", "ProgStatus.R=3"],
+                                '<EStr>peer</EStr><RKorr X="0.0" Y="0.0" Z="0.5" A="0.0" B="0.0" C="0.0"/>'
+                                f'<DiO>0</DiO><FREE>0.0</FREE>{_tech("T", 2)}<Stop>0</Stop>', 5.0)
+    summary = json.loads(out)
     # every reply accepted (timing is not the point here: the machine may be busy)
     assert summary["counters"]["rejected_replies"] == 0 and summary["counters"]["matched"] >= 0.5 * summary["cycles"]
     last = seen[-1]

@@ -422,19 +422,23 @@ def test_rths_task_abort_outside_a_trial_says_so(table1):
 
 
 def test_the_monitor_process_steps_aside_from_a_real_time_parent():
+    # as root (CI here) the parent really is SCHED_FIFO; where that is not permitted the child
+    # still checks the niceness and the CPUs, and says that it ran without the policy to undo
     code = ("import os, json\n"
             "try:\n"
             "    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))\n"
+            "    fifo = True\n"
             "except PermissionError:\n"
-            "    print(json.dumps(None)); raise SystemExit\n"
+            "    fifo = False\n"
             "from rthshil.cli.monitor import step_aside\n"
             "r = step_aside('0', 10)\n"
-            "print(json.dumps([os.sched_getscheduler(0) == os.SCHED_OTHER, os.nice(0), sorted(os.sched_getaffinity(0)), r]))\n")
-    out = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout)
-    if out is None:
-        pytest.skip("SCHED_FIFO not permitted to this user: nothing to step aside from")
-    other, nice, cpus, _ = out
+            "print(json.dumps([fifo, os.sched_getscheduler(0) == os.SCHED_OTHER, os.nice(0),"
+            " sorted(os.sched_getaffinity(0)), r]))\n")
+    fifo, other, nice, cpus, report = json.loads(
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout)
     assert other and nice == 10
+    if fifo:
+        assert report["sched"].startswith("SCHED_OTHER")
     if (os.cpu_count() or 1) > 1:
         assert 0 not in cpus
 

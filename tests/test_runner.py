@@ -16,24 +16,15 @@ from rthshil.rsi.runner import ServerRunner
 from rthshil.rsi.server import RsiServer
 from rthshil.rsi.tasks import HoldTask
 
+from .udppeers import send_robot
+
 ETH = load_ethernet_config()
 MSG = '<Rob Type="KUKA"><RIst X="0" Y="0" Z="900.0" A="0" B="0" C="0"/><IPOC>{ipoc}</IPOC></Rob>'
 
 
 def _robot(port, n, stop):
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(0.5)
-    for k in range(n):
-        if stop.is_set():
-            break
-        s.sendto(MSG.format(ipoc=1000 + 4 * k).encode(), ("127.0.0.1", port))
-        try:
-            s.recv(4096)
-        except socket.timeout:
-            pass
-        time.sleep(0.001)  # at least 0.3 s in all: the runner's once-a-"second" status (0.2 s here) runs
-    s.close()
+    # at least 0.3 s in all: the runner's once-a-"second" status (0.2 s here) runs
+    send_robot(port, n, stop, lambda k: (1000 + 4 * k, MSG.format(ipoc=1000 + 4 * k)), pause_s=0.001)
 
 
 class Collect(Listener):
