@@ -109,7 +109,7 @@ class _Monitor:
                 self.acks.append(msg.body)
 
 
-def _feed_run(table1, token, actions=None, trials=2, every=12):
+def _feed_run(table1, token, actions=None, trials=2, every=12, raw=None):
     """A deterministic rths run through the real server with a feed drained every ``every``
     cycles; ``actions``: {k: (action, token)} sent from the monitor's socket before cycle k."""
     mon = _Monitor()
@@ -126,6 +126,8 @@ def _feed_run(table1, token, actions=None, trials=2, every=12):
         feed = feed_box["feed"]
         for a, tok in (actions or {}).get(k, []):
             mon.sock.send(wire.action(k, a, k, tok))
+        for data in (raw or {}).get(k, []):
+            mon.sock.send(data)
         if k % every == 0 or k == -1:
             rows = server.ring.drain()
             rows_seen.append(rows)
@@ -197,6 +199,49 @@ def test_actions_need_the_token_and_take_effect_at_the_next_row(table1):
     stopped = task.results[-1]  # the trial the stop cut short is closed, not learned from
     assert stopped.reason == "stopped by the operator" and not stopped.learned and not stopped.completed
     assert any(e["kind"] == "fault" and "operator" in e["text"] for e in mon.state.events)
+
+
+def test_hostile_control_datagrams_are_counted_and_change_nothing(table1):
+    token = new_token()
+    junk = [b"", b"\x00" * 3, b"RTC1" + b"\xff" * 40, wire.rows(1, np.zeros((2, 12))).replace(b"RTM1", b"RTC1"),
+            wire.action(1, "stop", 1, token)[:13], b"RTC1\x07\x00\x00\x00" + b"\x09" * 65_000]
+    mon, task, server, feed, rows = _feed_run(table1, token, raw={60: junk * 3}, trials=1)
+    assert sum(feed.rejected.values()) >= len(junk)  # 8 a tick at most: the rest in the next ticks
+    assert server.operator_actions == []
+    assert task.results[0].completed and task.results[0].learned and server.any_fault is None
+
+
+def test_a_stalled_monitor_costs_the_run_nothing_but_dropped_datagrams(table1):
+    rt = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rt.bind(("127.0.0.1", 0))
+    rt.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+    stalled = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # alive, never reads
+    stalled.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    stalled.bind(("127.0.0.1", 0))
+    seen = {}
+
+    def hook(k, server):
+        feed = seen.setdefault("feed", MonitorFeed(server, rt, stalled.getsockname(), "t", None, "x"))
+        if k % 12 == 0:
+            feed.on_rows(server.ring.drain())
+            feed.on_tick()
+
+    _, task, server = server_trial(table1, 0.008, trials=1, hook=hook)
+    feed = seen["feed"]
+    feed.stop()
+    stalled.setblocking(False)
+    received = 0
+    while True:
+        try:
+            stalled.recv(1 << 16)
+            received += 1
+        except BlockingIOError:
+            break
+    stalled.close()
+    # the feed never waited: every datagram left it (or was counted dropped), the kernel threw
+    # away what the stalled monitor's full buffer could not hold, and the run was the run
+    assert task.results[0].completed and task.results[0].learned
+    assert feed.sent + feed.dropped == feed.seq and received < feed.seq
 
 
 def test_the_hold_keeps_the_driver_in_settle_until_released(table1):
