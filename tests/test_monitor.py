@@ -211,6 +211,21 @@ def test_hostile_control_datagrams_are_counted_and_change_nothing(table1):
     assert task.results[0].completed and task.results[0].learned and server.any_fault is None
 
 
+def _run_feeding(table1, rt, monitor_addr):
+    """One deterministic trial with a feed on ``rt`` to ``monitor_addr``, drained every 12 cycles."""
+    seen = {}
+
+    def hook(k, server):
+        feed = seen.setdefault("feed", MonitorFeed(server, rt, monitor_addr, "t", None, "x"))
+        if k % 12 == 0:
+            feed.on_rows(server.ring.drain())
+            feed.on_tick()
+
+    _, task, _ = server_trial(table1, 0.008, trials=1, hook=hook)
+    seen["feed"].stop()
+    return task, seen["feed"]
+
+
 def test_a_stalled_monitor_costs_the_run_nothing_but_dropped_datagrams(table1):
     rt = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rt.bind(("127.0.0.1", 0))
@@ -218,17 +233,7 @@ def test_a_stalled_monitor_costs_the_run_nothing_but_dropped_datagrams(table1):
     stalled = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # alive, never reads
     stalled.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     stalled.bind(("127.0.0.1", 0))
-    seen = {}
-
-    def hook(k, server):
-        feed = seen.setdefault("feed", MonitorFeed(server, rt, stalled.getsockname(), "t", None, "x"))
-        if k % 12 == 0:
-            feed.on_rows(server.ring.drain())
-            feed.on_tick()
-
-    _, task, server = server_trial(table1, 0.008, trials=1, hook=hook)
-    feed = seen["feed"]
-    feed.stop()
+    task, feed = _run_feeding(table1, rt, stalled.getsockname())
     stalled.setblocking(False)
     received = 0
     while True:
@@ -265,17 +270,7 @@ def test_a_feed_without_a_monitor_counts_drops_and_never_raises(table1):
     gone.bind(("127.0.0.1", 0))
     addr = gone.getsockname()
     gone.close()  # nobody listens there: ICMP port unreachable, ECONNREFUSED on the next send
-    seen = {}
-
-    def hook(k, server):
-        feed = seen.setdefault("feed", MonitorFeed(server, rt, addr, "t", None, "x"))
-        if k % 12 == 0:
-            feed.on_rows(server.ring.drain())
-            feed.on_tick()
-
-    _, task, server = server_trial(table1, 0.008, trials=1, hook=hook)
-    feed = seen["feed"]
-    feed.stop()
+    task, feed = _run_feeding(table1, rt, addr)
     assert task.results[0].completed and feed.sent + feed.dropped == feed.seq and feed.dropped > 0
 
 
