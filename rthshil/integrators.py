@@ -21,13 +21,13 @@ Dormand-Prince method of Hairer's DOP853 is used, with the coefficients SciPy sh
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import scipy.sparse as sparse
-from scipy.integrate._ivp import dop853_coefficients as _dop853
-from scipy.linalg import expm
+
+from .linearmodel import issparse
 
 # A step matrix kept sparse when at most this share of its entries is nonzero (a matrix-vector
 # product with it then costs less than the dense one).
@@ -64,23 +64,29 @@ _RK4 = Tableau(
     np.array([1.0, 2.0, 2.0, 1.0]) / 6.0,
     np.array([0.0, 0.5, 0.5, 1.0]),
 )
-_DP8 = Tableau(
-    "ode8",
-    8,
-    np.array(_dop853.A[: _dop853.N_STAGES, : _dop853.N_STAGES], dtype=float),
-    np.array(_dop853.B, dtype=float),
-    np.array(_dop853.C[: _dop853.N_STAGES], dtype=float),
-)
 
-TABLEAUS: dict[str, Tableau] = {t.name: t for t in (_BS3, _RK4, _DP8)}
+
+@functools.cache
+def _dormand_prince_8() -> Tableau:
+    """Dormand-Prince 8(5,3), SciPy's DOP853 coefficients (loading them loads scipy.integrate,
+    0.3 s: only when ode8 is asked for)."""
+    from scipy.integrate._ivp import dop853_coefficients as dop853
+
+    n = dop853.N_STAGES
+    return Tableau("ode8", 8, np.array(dop853.A[:n, :n], dtype=float), np.array(dop853.B, dtype=float),
+                   np.array(dop853.C[:n], dtype=float))
+
+
+TABLEAUS: dict[str, Callable[[], Tableau]] = {"ode3": lambda: _BS3, "rk4": lambda: _RK4, "ode8": _dormand_prince_8}
 METHODS = (*TABLEAUS, "exact")
 
 
 def tableau(name: str) -> Tableau:
     try:
-        return TABLEAUS[name]
+        make = TABLEAUS[name]
     except KeyError:
         raise ValueError(f"unknown integrator '{name}' (choose from {', '.join(METHODS)})") from None
+    return make()
 
 
 def rk_step(
@@ -111,8 +117,13 @@ class LinearStepper:
     def __init__(self, a, bp: np.ndarray, bh: np.ndarray, h: float, method: str):
         """``a`` dense or ``scipy.sparse``; a sparse ``a`` gives a sparse ``phi`` where that is
         cheaper (:data:`SPARSE_DENSITY`), else a dense one."""
-        is_sparse = sparse.issparse(a)
-        a = sparse.csr_matrix(a, dtype=float) if is_sparse else np.atleast_2d(np.asarray(a, dtype=float))
+        is_sparse = issparse(a)
+        if is_sparse:
+            from scipy import sparse
+
+            a = sparse.csr_matrix(a, dtype=float)
+        else:
+            a = np.atleast_2d(np.asarray(a, dtype=float))
         bp, bh = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (bp, bh))
         self.method = method
         self.h = h
@@ -136,7 +147,7 @@ class LinearStepper:
 
     @property
     def sparse(self) -> bool:
-        return sparse.issparse(self.phi)
+        return issparse(self.phi)
 
     def prescribed_forcing(self, p: Callable[[np.ndarray], np.ndarray], t0: np.ndarray) -> np.ndarray:
         """Per-step prescribed contribution ``sum_c Gc p(t0 + c h)`` for many steps at once.
@@ -167,7 +178,9 @@ class LinearStepper:
 def _sparse_if_cheaper(m):
     """``m`` as CSR if at most :data:`SPARSE_DENSITY` of it is nonzero, else dense; subnormal
     entries flushed to zero (they slow every product with them down, and add nothing)."""
-    if sparse.issparse(m):
+    if issparse(m):
+        from scipy import sparse
+
         m = sparse.csr_matrix(m)
         m.data[np.abs(m.data) < np.finfo(float).tiny] = 0.0
         m.eliminate_zeros()
@@ -175,6 +188,8 @@ def _sparse_if_cheaper(m):
     m = np.array(m, dtype=float)
     m[np.abs(m) < np.finfo(float).tiny] = 0.0
     if m.shape[0] >= 64 and np.count_nonzero(m) <= SPARSE_DENSITY * m.size:
+        from scipy import sparse
+
         return sparse.csr_matrix(m)
     return m
 
@@ -189,7 +204,7 @@ def spectral_radius(phi, steps: int = 4000, seed: int = 0) -> float:
     converge.)"""
     n = phi.shape[0]
     if n <= 400:
-        dense = phi.toarray() if sparse.issparse(phi) else phi
+        dense = phi.toarray() if issparse(phi) else phi
         return float(np.max(np.abs(np.linalg.eigvals(dense))))
     v = np.random.default_rng(seed).standard_normal(n)
     v /= np.linalg.norm(v)
@@ -210,7 +225,12 @@ def _rk_matrices(a, bp, bh, h, tab: Tableau):
     gives a banded ``phi``, its band as wide as the method has stages)."""
     n, mp, mh = a.shape[0], bp.shape[1], bh.shape[1]
     stages = len(tab.b)
-    eye = sparse.identity(n, format="csr") if sparse.issparse(a) else np.eye(n)
+    if issparse(a):
+        from scipy import sparse
+
+        eye = sparse.identity(n, format="csr")
+    else:
+        eye = np.eye(n)
     ks: list = []  # Ki = Ps s + sum_l Pp[l] p_l + Ph u
     kp: list[np.ndarray] = []  # (stages, n, mp)
     kh: list[np.ndarray] = []
@@ -244,6 +264,8 @@ def _exact_matrices(a, bp, bh, h):
     big[:n, n : n + mp] = bp
     big[:n, n + 2 * mp :] = bh
     big[n : n + mp, n + mp : n + 2 * mp] = np.eye(mp) / h
+    from scipy.linalg import expm
+
     e = expm(big * h)
     e[np.abs(e) < np.finfo(float).tiny] = 0.0  # subnormals: slow in every product, worth nothing
     phi = e[:n, :n]

@@ -6,15 +6,22 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.sparse as sparse
 
 # A model of at least this many DOF whose stiffness is at most this dense, with a diagonal
 # mass, is stepped through sparse matrices (chains, shear buildings).
 SPARSE_MIN_DOF = 32
 SPARSE_MAX_DENSITY = 0.1
+
+
+def issparse(m) -> bool:
+    """``scipy.sparse.issparse`` without loading scipy.sparse (0.2 s): before it is loaded,
+    nothing can be sparse."""
+    module = sys.modules.get("scipy.sparse")
+    return module is not None and module.issparse(m)
 
 
 @dataclass(frozen=True)
@@ -35,10 +42,11 @@ class LinearModel:
 
     @property
     def is_sparse(self) -> bool:
-        return sparse.issparse(self.stiffness)
+        return issparse(self.stiffness)
 
     def _solve(self, rhs: np.ndarray) -> np.ndarray:
         if self.is_sparse:
+            from scipy import sparse
             from scipy.sparse.linalg import spsolve
 
             return np.asarray(spsolve(sparse.csc_matrix(self.stiffness), rhs))
@@ -68,6 +76,8 @@ class LinearModel:
         ``A`` is sparse (CSR) for a sparse model, dense otherwise; ``Bp``, ``Bh`` are dense."""
         n = self.n
         if self.is_sparse:
+            from scipy import sparse
+
             minv = sparse.diags(1.0 / self.mass.diagonal())
             a = sparse.bmat([[None, sparse.identity(n)], [-(minv @ self.stiffness), -(minv @ self.damping)]],
                             format="csr")
@@ -98,10 +108,12 @@ def as_sparse_if_structured(model: LinearModel) -> LinearModel:
     :data:`SPARSE_MIN_DOF` DOF, a diagonal mass, a stiffness at most :data:`SPARSE_MAX_DENSITY`
     dense. Otherwise dense arrays. Same values either way."""
     n = model.n
-    dense = {name: (getattr(model, name).toarray() if sparse.issparse(getattr(model, name))
+    dense = {name: (getattr(model, name).toarray() if issparse(getattr(model, name))
                     else np.asarray(getattr(model, name), dtype=float)) for name in ("mass", "damping", "stiffness")}
-    nnz = np.count_nonzero(dense["stiffness"]) if not sparse.issparse(model.stiffness) else model.stiffness.nnz
+    nnz = np.count_nonzero(dense["stiffness"]) if not issparse(model.stiffness) else model.stiffness.nnz
     diagonal_mass = np.count_nonzero(dense["mass"] - np.diag(np.diag(dense["mass"]))) == 0
     if n >= SPARSE_MIN_DOF and diagonal_mass and nnz <= SPARSE_MAX_DENSITY * n * n:
+        from scipy import sparse
+
         return replace(model, **{k: sparse.csr_matrix(getattr(model, k)) for k in ("mass", "damping", "stiffness")})
     return replace(model, **dense)

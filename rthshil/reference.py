@@ -12,8 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sparse
-from scipy.integrate import solve_ivp
 
 from .scenario import Scenario
 from .substructure import base_motion, numerical_substructure
@@ -128,6 +126,8 @@ def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float)
     couple = np.zeros(n2)
     couple[iz], couple[iv] = ks, ds
     col = bh[:, 1:2]
+    from scipy import sparse  # here, not at import: the reference is mostly read from the cache
+
     a_sp = sparse.csr_matrix(a)
     top = sparse.hstack([a_sp + sparse.csr_matrix(col) @ sparse.csr_matrix(couple[None, :]),
                          sparse.csr_matrix(col * -ks), sparse.csr_matrix(col * -ds)])
@@ -161,6 +161,8 @@ def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float)
 
 def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol: float, atol: float, jac=None):
     """solve_ivp from contact event to contact event; dense output sampled at dt."""
+    from scipy.integrate import solve_ivp
+
     # the trial's whole length (a whole number of command periods, see Scenario.trial_cycles)
     period, dt = scenario.trial_duration_s, scenario.solver.dt_s
     t_out = np.arange(scenario.trial_steps + 1) * dt

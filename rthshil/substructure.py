@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sparse
 
 from .config import ConfigError
 from .integrators import METHODS, LinearStepper, spectral_radius
@@ -185,7 +184,11 @@ class NumericalSubstructure:
 
 def _sparse_or_dense(m: np.ndarray):
     """A (states x inputs) matrix as CSR when mostly zero (the base acts on few DOF)."""
-    return sparse.csr_matrix(m) if np.count_nonzero(m) <= 0.25 * m.size else m
+    if np.count_nonzero(m) > 0.25 * m.size:
+        return m
+    from scipy import sparse
+
+    return sparse.csr_matrix(m)
 
 
 def check_stable(stepper: LinearStepper, a, bp, bh, dt: float, method: str, steps: int = 4000) -> float:

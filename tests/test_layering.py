@@ -82,3 +82,15 @@ def test_each_package_declares_and_exports_its_public_api(package):
     assert mod.__all__, package
     for name in mod.__all__:
         assert getattr(mod, name) is not None, (package, name)
+
+
+def test_the_command_line_starts_without_loading_scipy():
+    """``rthshil --help`` and the choice of a subcommand load no SciPy: scipy.sparse, .integrate,
+    .linalg and .signal cost 1.3 s together and are loaded where a model or filter needs them."""
+    import subprocess
+    import sys
+
+    code = ("import sys, rthshil.cli, rthshil.virtual, rthshil.substructure, rthshil.hybrid; "
+            "print(sorted(m for m in sys.modules if m.startswith('scipy.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT).stdout
+    assert out.strip() == "[]", out
