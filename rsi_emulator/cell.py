@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+from rthshil.krc4 import ControllerImperfections
 from rthshil.plant import CartesianMotion, ForceHistory, JointMotion, Plant
 from rthshil.scenario import Scenario
 from rthshil.specimen import Specimen
@@ -33,7 +34,8 @@ class Cell:
     """Robot + delays + specimen, advanced to a time (s since the cell started)."""
 
     def __init__(self, robot: CartesianMotion, pre_delay_s: float, post_delay_s: float, cycle_s: float,
-                 scenario: Scenario | None = None, history_s: float = 16.0):
+                 scenario: Scenario | None = None, history_s: float = 16.0,
+                 controller: ControllerImperfections | None = None):
         if pre_delay_s < cycle_s - 1e-9:
             raise ValueError(f"the pre-processing delay ({pre_delay_s * 1e3:g} ms) must be at least one "
                              f"cycle ({cycle_s * 1e3:g} ms): the controller uses a reply at its next cycle")
@@ -43,7 +45,7 @@ class Cell:
         if scenario is not None:
             robot.z0 = scenario.z0
         self.plant = Plant(robot, pre_delay_s, post_delay_s, self.dt,
-                           Specimen(scenario) if scenario is not None else None, capacity=8192)
+                           Specimen(scenario) if scenario is not None else None, capacity=8192, controller=controller)
         self.forces = ForceHistory(self.dt, capacity=max(1024, round(history_s / self.dt)))
         self.reset()
 

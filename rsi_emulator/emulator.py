@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 from rthshil.plant import CartesianMotion, JointMotion
 from rthshil.rsi.codec import Rejected, RobEncoder, SenDecoder
+from rthshil.krc4 import ControllerImperfections
 from rthshil.rsi.cycle import DEFAULT_CYCLE_MS, check_cycle_ms
 from rthshil.rsi.ethernet import EthernetConfig
 from rthshil.scenario import Scenario
@@ -68,6 +69,8 @@ class EmulatorSettings:
     # scales by the override must not read 0 %): user tags of the SEND part, by tag
     signals: dict = field(default_factory=lambda: {"OvPro.R": 100.0, "ProgStatus.R": 3.0})
     stall_every_s: float = 1.0
+    # the KR C4's own imperfections (varying processing delay, clock drift, start-pose error)
+    controller: ControllerImperfections = field(default_factory=ControllerImperfections)
 
 
 class Emulator(asyncio.DatagramProtocol):
@@ -86,12 +89,15 @@ class Emulator(asyncio.DatagramProtocol):
         self.config = config
         self.s = s
         self.cycle = s.cycle_ms * 1e-3
+        # the controller's cycle on the PC's clock: its own clock drifts against the PC's
+        self.period = self.cycle * (1.0 + s.controller.clock_drift_ppm * 1e-6)
         self.ipoc_step = s.ipoc_step if s.ipoc_step is not None else round(s.cycle_ms)
         self.space = config.correction_space()  # RKorr (Cartesian) or AK (axis) corrections
         motion = JointMotion if self.space == "axis" else CartesianMotion
         self.robot = motion(s.actuator, options=s.actuator_options, command_period_s=self.cycle)
         self._q0_deg = self.robot.joints_deg()  # the axis angles at RSI_ON
-        self.cell = Cell(self.robot, s.pre_delay_ms * 1e-3, s.post_delay_ms * 1e-3, self.cycle, scenario)
+        self.cell = Cell(self.robot, s.pre_delay_ms * 1e-3, s.post_delay_ms * 1e-3, self.cycle, scenario,
+                         controller=s.controller)
         self.controller = RsiController(config, s.correction, s.timeout, s.timeout_mode, s.poscorr, s.monitor,
                                         s.axiscorr, s.axismon)
         self.encoder = RobEncoder(config)
@@ -203,7 +209,7 @@ class Emulator(asyncio.DatagramProtocol):
             self._sent_at(time.monotonic())
             while True:
                 k += 1
-                t = k * self.cycle
+                t = k * self.period
                 deadline = self.t_mono0 + t
                 delay = deadline - time.monotonic()
                 if s.precise_timing:
@@ -231,8 +237,8 @@ class Emulator(asyncio.DatagramProtocol):
                     next_stall += s.stall_every_s
                     time.sleep(s.stall_ms * 1e-3)  # the whole controller process stalls, deadlines run on
                 # 2. the cell: this correction is in force from the datagram it answers
-                self.cell.push_correction(t - self.cycle, correction[:6] if self.space == "axis" else correction[:3])
-                self.cell.advance_to(t + self.cycle)
+                self.cell.push_correction(t - self.period, correction[:6] if self.space == "axis" else correction[:3])
+                self.cell.advance_to(t + self.period)
                 # 3. the next datagram
                 ipoc += self.ipoc_step
                 data = self.build(ipoc, t, correction)

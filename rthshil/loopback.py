@@ -31,6 +31,7 @@ import numpy as np
 from ftsensor import FTSensor, SimulatedSensor
 from rsi_emulator.emulator import Emulator, EmulatorSettings
 
+from .krc4 import ControllerImperfections
 from .refcache import cached_reference
 from .rsi.cycle import DEFAULT_CYCLE_MS
 from .rsi.ethernet import default_config_path, load_ethernet_config
@@ -114,17 +115,23 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
                        return_s: float = 1.0, progress=None, timeout: int = 100,
                        cycle_ms: float = DEFAULT_CYCLE_MS, force: ForceChannel | None = None,
                        monitor: Callable[[RsiServer, Emulator], Listener] | None = None,
-                       space: str = "cartesian") -> LoopbackResult:
+                       space: str = "cartesian", post_delay_ms: float | None = None,
+                       controller: ControllerImperfections | None = None) -> LoopbackResult:
     """``monitor(server, emulator)`` builds one more listener (``rthshil bench soak``'s).
     ``space="axis"``: the link carries axis corrections (AK), the PC turns the interface's
-    command into joint offsets by the arm's inverse kinematics, the emulator moves the joints."""
+    command into joint offsets by the arm's inverse kinematics, the emulator moves the joints.
+    ``delay_ms`` is the pre-processing delay, and the post-processing one too unless
+    ``post_delay_ms`` is given; ``controller``: the emulated KR C4's imperfections."""
+    post_ms = delay_ms if post_delay_ms is None else post_delay_ms
+    controller = controller or ControllerImperfections()
     eth = load_ethernet_config(default_config_path(space))
     cycle_s = cycle_ms * 1e-3
     channel = f"rthshil-loopback-{next(_channels)}"
     bus, dev_bus = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
     emu = Emulator(eth, EmulatorSettings(server=("127.0.0.1", 0), actuator=actuator,
                                          actuator_options=actuator_options or {}, pre_delay_ms=delay_ms,
-                                         post_delay_ms=delay_ms, timeout=timeout, cycle_ms=cycle_ms),
+                                         post_delay_ms=post_ms, timeout=timeout, cycle_ms=cycle_ms,
+                                         controller=controller, seed=controller.seed + 1),
                    scenario, status_stream=None)
     sim = SimulatedSensor(dev_bus, wrench=emu.wrench)
     sim.start()
@@ -167,7 +174,7 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
         raise fault
     ref = cached_reference(task.scenario) if task.scenario.numerical.opensees is None else None
     campaign = CampaignResult(
-        scenario.name, TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, actuator, actuator_options or {}),
+        scenario.name, TransferSettings(delay_ms * 1e-3, post_ms * 1e-3, actuator, actuator_options or {}, controller),
         list(driver.results), driver.last_record, driver.first_record, ref,
         simulated_s=sum(r.simulated_s for r in driver.results),
         wall_s=time.perf_counter() - t_wall, diverged=any(not (r.stable or r.repeated) for r in driver.results),

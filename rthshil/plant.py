@@ -29,6 +29,7 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 
 from .actuators import actuator_kind, make_actuator
+from .krc4 import ControllerImperfections, VaryingDelay
 from .specimen import Specimen
 from .transfer import TransportDelay
 
@@ -208,11 +209,20 @@ class Plant:
     """
 
     def __init__(self, motion: Motion, pre_delay_s: float, post_delay_s: float, dt: float,
-                 specimen: Specimen | None = None, capacity: int = 4096):
+                 specimen: Specimen | None = None, capacity: int = 4096,
+                 controller: ControllerImperfections | None = None):
         self.motion = motion
         self.dt = dt
         self.specimen = specimen
-        self.pre = [TransportDelay(pre_delay_s, capacity) for _ in range(motion.axes)]
+        self.controller = controller or ControllerImperfections()
+        c = self.controller
+        if c.varies_delay:  # one draw per command for all axes: each axis' generator has the same seed
+            seed = np.random.SeedSequence(c.seed).spawn(1)[0]
+            self.pre = [VaryingDelay(pre_delay_s, c, np.random.default_rng(seed), capacity)
+                        for _ in range(motion.axes)]
+        else:
+            self.pre = [TransportDelay(pre_delay_s, capacity) for _ in range(motion.axes)]
+        self.start_error = c.start_pose_error_m  # the specimen hangs this much higher than the PC thinks
         self.post = [TransportDelay(post_delay_s, capacity) for _ in range(len(motion.positions()))]
         # one vertical axis (the virtual experiment): the same arithmetic without the per-axis
         # lists, a third of the cost of a 1 kHz step of the cheap actuators
@@ -221,7 +231,8 @@ class Plant:
 
     @property
     def pre_delay_s(self) -> float:
-        return self.pre[0].tau
+        """The shortest pre-processing delay (s): how far the plant can run ahead of its commands."""
+        return self.pre[0].earliest_s
 
     def reset(self) -> None:
         """Everything at rest at the start; time 0."""
@@ -232,7 +243,7 @@ class Plant:
             d.reset(x)
             d.push(0.0, x)
         if self.specimen is not None:
-            self.specimen.reset()
+            self.specimen.reset(self.specimen.y0 + self.start_error)
         self.k = 0
         self.t = 0.0
 
@@ -255,7 +266,7 @@ class Plant:
             act, pre, post = self._vertical
             act.step(dt, pre.value(t))
             z = act.position
-            f = self.specimen.step(dt, z, act.velocity) if self.specimen is not None else 0.0
+            f = self.specimen.step(dt, z + self.start_error, act.velocity) if self.specimen is not None else 0.0
             post.push(t, z)
             self.t = t
             return f
@@ -263,7 +274,7 @@ class Plant:
         motion.step(dt, [d.value(t) for d in self.pre])
         f = 0.0
         if self.specimen is not None:
-            f = self.specimen.step(dt, motion.interface_height_m, motion.interface_velocity)
+            f = self.specimen.step(dt, motion.interface_height_m + self.start_error, motion.interface_velocity)
         for d, x in zip(self.post, motion.positions()):
             d.push(t, x)
         self.t = t

@@ -39,6 +39,7 @@ def cache_dir() -> Path | None:
 def reference_key(scenario: Scenario, method: str, rtol: float, atol: float) -> str:
     doc = {"format": FORMAT, "scenario": to_mapping(scenario), "method": method, "rtol": rtol, "atol": atol}
     doc["scenario"].pop("name", None)  # the name changes nothing
+    doc["scenario"].pop("transfer", None)  # nor does the transfer system: the reference has none
     h = hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode())
     files = scenario.numerical.matrices_files
     if files is not None:

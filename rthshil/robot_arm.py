@@ -119,7 +119,8 @@ class ArmActuator(InterfaceMotion):
 
     def __init__(self, name: str, dt: float, motion_model: str = "independent",
                  natural_frequency_hz: float = 10.0, damping_ratio: float = 1.0,
-                 kp: float = 100.0, kd: float = 10.0, command_period_s: float = DEFAULT_COMMAND_PERIOD_S):
+                 kp: float = 100.0, kd: float = 10.0, command_period_s: float = DEFAULT_COMMAND_PERIOD_S,
+                 joint_bandwidth_hz: float = 0.0, gravity_compensation: float = 1.0):
         if motion_model not in MOTION_MODELS:
             raise ValueError(f"unknown motion model '{motion_model}' (choose from {', '.join(MOTION_MODELS)})")
         self.name = name
@@ -141,6 +142,13 @@ class ArmActuator(InterfaceMotion):
         self.wn = 2.0 * math.pi * natural_frequency_hz
         self.zeta = damping_ratio
         self.kp, self.kd = kp, kd
+        if joint_bandwidth_hz > 0.0:  # pd: each joint's gains scaled by its inertia at the start pose
+            m = np.diag(pin.crba(self.model, self.data_act, self.q_start)).copy()
+            w = 2.0 * math.pi * joint_bandwidth_hz
+            self.kp, self.kd = m * w * w, m * 2.0 * damping_ratio * w
+        if not 0.0 <= gravity_compensation <= 1.5:
+            raise ValueError(f"gravity_compensation must lie in [0, 1.5], got {gravity_compensation}")
+        self.gravity_compensation = gravity_compensation
         self.window = max(1, round(command_period_s / dt))
         self.limit_violations = 0
         if motion_model == "independent":
@@ -243,7 +251,9 @@ class ArmActuator(InterfaceMotion):
     def _torque(self, q, qd, q_ref, qd_ref, qdd_ref) -> np.ndarray:
         m, d = self.model, self.data_act
         if self.motion_model == "pd":
-            return self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + pin.computeGeneralizedGravity(m, d, q)
+            g = pin.computeGeneralizedGravity(m, d, q)
+            # the joint loops compensate gravity_compensation of it; aba adds all of it
+            return self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + self.gravity_compensation * g
         qdd_cmd = qdd_ref + self.wn ** 2 * (q_ref - q) + 2.0 * self.zeta * self.wn * (qd_ref - qd)
         return pin.rnea(m, d, q, qd, qdd_cmd)
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Literal
 
 from .config import ConfigError, from_mapping, load_toml
+from .krc4 import ControllerImperfections
 
 IntegratorName = Literal["ode3", "rk4", "ode8", "exact"]
 
@@ -184,6 +185,21 @@ class IlcSettings:
     q_scalar: float = 1.0
     q_order: int = 2
     enabled: bool = True
+    # delay-aware ILC (rthshil.alignment): learn on z - z'meas advanced by the measurement-side
+    # delay, given ("fixed": measurement_delay_s) or estimated from each trial ("estimate")
+    align: Literal["none", "fixed", "estimate"] = "none"
+    measurement_delay_s: float = 0.0
+    # a phase-lead learning function, L = Lp q^m: the error m = lead_s / T samples later
+    # (0: Eq. 1's plain P-type L = Lp)
+    lead_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.align not in ("none", "fixed", "estimate"):
+            raise ConfigError(f"ilc.align must be none, fixed or estimate, got '{self.align}'")
+        if not (math.isfinite(self.lead_s) and 0.0 <= self.lead_s <= 0.5):
+            raise ConfigError(f"ilc.lead_s must lie in [0, 0.5] s, got {self.lead_s}")
+        if not (math.isfinite(self.measurement_delay_s) and 0.0 <= self.measurement_delay_s <= 0.5):
+            raise ConfigError(f"ilc.measurement_delay_s must lie in [0, 0.5] s, got {self.measurement_delay_s}")
 
 
 @dataclass(frozen=True)
@@ -203,6 +219,13 @@ class NpcSettings:
     t_lp_s: float = 0.01
     enabled: bool = True
     guard: NpcGuard = field(default_factory=NpcGuard)
+    # z'dot_meas between measurements: "held" (the paper: constant over the command period) or
+    # "extrapolated" (linear from the last two measured velocities, a new value each 1 ms step)
+    zdot_meas: Literal["held", "extrapolated"] = "held"
+
+    def __post_init__(self) -> None:
+        if self.zdot_meas not in ("held", "extrapolated"):
+            raise ConfigError(f"npc.zdot_meas must be held or extrapolated, got '{self.zdot_meas}'")
 
 
 @dataclass(frozen=True)
@@ -220,6 +243,35 @@ class SolverSettings:
 
 
 @dataclass(frozen=True)
+class TransferSpec:
+    """The transfer system the scenario is meant for: what ``virtual`` and ``loopback`` use when
+    ``--actuator``, ``--motion-model`` and ``--delay-ms`` are not given. A field left out (None)
+    leaves the command's own default (``virtual``: second-order; ``loopback``: kr16; 10 ms each side).
+
+    ``joint_bandwidth_hz`` (the arms' ``pd`` model): each joint's PD gains from its inertia at
+    the start pose, ``kp = M_ii w^2``, ``kd = 2 zeta M_ii w`` (0: the model's fixed gains).
+    ``controller``: the KR C4's imperfections (:mod:`rthshil.krc4`), all off by default.
+    """
+
+    actuator: str | None = None
+    motion_model: str | None = None
+    pre_delay_s: float | None = None
+    post_delay_s: float | None = None
+    joint_bandwidth_hz: float = 0.0
+    controller: ControllerImperfections = field(default_factory=ControllerImperfections)
+
+    def __post_init__(self) -> None:
+        from .transfer import MOTION_MODELS  # (the actuator's name is checked where it is built)
+
+        if self.motion_model is not None and self.motion_model not in MOTION_MODELS:
+            raise ConfigError(f"transfer.motion_model '{self.motion_model}': not one of {', '.join(MOTION_MODELS)}")
+        for name, top in (("pre_delay_s", 1.0), ("post_delay_s", 1.0), ("joint_bandwidth_hz", 200.0)):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and 0.0 <= v <= top):
+                raise ConfigError(f"transfer.{name} must lie in [0, {top:g}], got {v}")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     g: float = 9.81
@@ -230,6 +282,7 @@ class Scenario:
     kp: float = 0.0
     npc: NpcSettings = field(default_factory=NpcSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
+    transfer: TransferSpec = field(default_factory=TransferSpec)
 
     def __post_init__(self) -> None:
         positive = {
@@ -302,7 +355,7 @@ def at_command_period(scenario: Scenario, period_s: float) -> Scenario:
     return replace(scenario, solver=replace(scenario.solver, command_every=every))
 
 
-BUILTIN = ("kist-table1", "kist-table2")
+BUILTIN = ("kist-table1", "kist-table2", "kist-table2-experiment")
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

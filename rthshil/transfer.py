@@ -38,6 +38,11 @@ class TransportDelay:
         self._cap = capacity
         self.reset(0.0)
 
+    @property
+    def earliest_s(self) -> float:
+        """The shortest delay a sample can have (s): how far a plant may run ahead of its commands."""
+        return self.tau
+
     def reset(self, x0: float) -> None:
         """Empty the line; its output is ``x0`` until samples say otherwise."""
         self._n = 0  # samples pushed

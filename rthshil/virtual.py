@@ -11,19 +11,40 @@ trial starts from the same initial state (the robot "returns to the start pose")
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
+from .alignment import contact_onset
+from .config import ConfigError
 from .hybrid import HybridLoop, TrialRecord
+from .krc4 import ControllerImperfections, ForceSampling
 from .plant import Plant, VerticalMotion
 from .reference import ReferenceSolution
 from .refcache import cached_reference
-from .scenario import Scenario
+from .scenario import Scenario, TransferSpec
 from .specimen import Specimen
 from .transfer import LimitViolation
 from .trials import TrialDriver, TrialResult
+
+
+def _is_arm(name: str) -> bool:
+    from .actuators import actuator_kind
+
+    return actuator_kind(name).arm
+
+
+def arm_options(spec: TransferSpec) -> dict:
+    """The options a scenario's ``[transfer]`` gives its arm (none for the 1-D actuators)."""
+    if spec.actuator is None or not _is_arm(spec.actuator):
+        return {}
+    out: dict = {"motion_model": spec.motion_model or "independent"}
+    if spec.joint_bandwidth_hz > 0.0:
+        out["joint_bandwidth_hz"] = spec.joint_bandwidth_hz
+    if spec.controller.gravity_compensation != 1.0:
+        out["gravity_compensation"] = spec.controller.gravity_compensation
+    return out
 
 
 @dataclass(frozen=True)
@@ -34,6 +55,25 @@ class TransferSettings:
     post_delay_s: float = 0.010
     actuator: str = "second-order"
     actuator_options: dict = field(default_factory=dict)
+    controller: ControllerImperfections = field(default_factory=ControllerImperfections)
+
+    @classmethod
+    def of(cls, scenario: Scenario, actuator: str | None = None, delay_s: float | None = None,
+           motion_model: str | None = None, options: dict | None = None,
+           default_actuator: str = "second-order") -> "TransferSettings":
+        """The transfer system of the scenario's ``[transfer]``, with what a command line gives
+        instead (``delay_s``: both sides; ``options``: a 1-D actuator's) and its defaults."""
+        from .actuators import ACTUATORS
+
+        spec = scenario.transfer
+        name = actuator or spec.actuator or default_actuator
+        if name not in ACTUATORS:
+            raise ConfigError(f"transfer.actuator '{name}': not one of {', '.join(ACTUATORS)}")
+        pre = delay_s if delay_s is not None else (spec.pre_delay_s if spec.pre_delay_s is not None else 0.010)
+        post = delay_s if delay_s is not None else (spec.post_delay_s if spec.post_delay_s is not None else pre)
+        mm = motion_model or spec.motion_model
+        opts = arm_options(replace(spec, actuator=name, motion_model=mm)) if _is_arm(name) else dict(options or {})
+        return cls(pre, post, name, opts, spec.controller)
 
 
 @dataclass
@@ -78,7 +118,20 @@ class CampaignResult:
             "wall_s": self.wall_s,
         }
         out.update(self.fidelity())
+        onset = self.reference_contact_onset_s()
+        if onset is not None:
+            out["reference_contact_onset_s"] = onset
+            for t in out["trials"]:
+                t["contact_onset_error_ms"] = (None if t["contact_onset_s"] is None
+                                               else (t["contact_onset_s"] - onset) * 1e3)
         return out
+
+    def reference_contact_onset_s(self) -> float | None:
+        """When the reference's specimen first touches the ground, found from its force as the
+        trials' onsets are from F' (:func:`rthshil.alignment.contact_onset`)."""
+        if self.reference is None:
+            return None
+        return contact_onset(self.reference.t, self.reference.force, self.first.force_start)
 
 
 class VirtualExperiment:
@@ -89,9 +142,13 @@ class VirtualExperiment:
         self.transfer = transfer
         self.loop = HybridLoop(scenario)
         self.dt = scenario.solver.dt_s
-        self.motion = VerticalMotion(transfer.actuator, self.dt, self.loop.z0, transfer.actuator_options,
+        c = transfer.controller
+        plant_dt = c.plant_dt(self.dt)  # the controller's clock sets the plant's pace
+        self.motion = VerticalMotion(transfer.actuator, plant_dt, self.loop.z0, transfer.actuator_options,
                                      scenario.solver.command_period_s)
-        self.plant = Plant(self.motion, transfer.pre_delay_s, transfer.post_delay_s, self.dt, Specimen(scenario))
+        self.plant = Plant(self.motion, transfer.pre_delay_s, transfer.post_delay_s, plant_dt, Specimen(scenario),
+                           controller=c)
+        self.sensor = ForceSampling(c, self.dt, np.random.default_rng(np.random.SeedSequence(c.seed).spawn(2)[1]))
         self.divergence_limit = divergence_limit_m
         self.driver: TrialDriver | None = None
         self.fault: str | None = None
@@ -102,12 +159,16 @@ class VirtualExperiment:
         plant.reset()
         spec, step = plant.specimen, plant.step
         forces = [0.0] * every
+        sensor = self.sensor
+        sensor.reset(spec.force, self.scenario.trial_steps)
+        sample = sensor.sample if (sensor.w or sensor.sigma) else None
         zad = driver.cycle(plant.measured(0.0)[0], ())
         plant.command(0.0, (zad,))
         while driver.phase == "trial":
             try:
                 for j in range(every):
-                    forces[j] = spec.force  # ideal sensor, sampled at the step's start
+                    # sampled at the step's start: ideal, or as old and noisy as the controller says
+                    forces[j] = spec.force if sample is None else sample(spec.force)
                     step()
             except LimitViolation as exc:  # the robot cannot go there: end the trial, say why
                 self.fault = str(exc)

@@ -36,8 +36,8 @@ def add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--motion-model", default="independent", choices=MOTION_MODELS,
-                   help="joint-space motion model of the arms")
+    p.add_argument("--motion-model", choices=MOTION_MODELS,
+                   help="joint-space motion model of the arms (default: the scenario's [transfer], else independent)")
 
 
 def add_monitor_args(p: argparse.ArgumentParser) -> None:

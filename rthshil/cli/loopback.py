@@ -9,15 +9,16 @@ from pathlib import Path
 from ..actuators import ACTUATORS
 from ..config import ConfigError
 from .common import (add_cycle_arg, add_monitor_args, add_motion_model_arg, add_scenario_args, is_arm,
-                     monitor_launcher, options_for, positive, scenario_from_args, write_json)
+                     monitor_launcher, positive, scenario_from_args, write_json)
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("loopback", help="the fully emulated experiment: server + emulator + sensor, real UDP and CAN")
     add_scenario_args(p)
-    p.add_argument("--actuator", default="kr16", choices=ACTUATORS)
+    p.add_argument("--actuator", choices=ACTUATORS, help="default: the scenario's [transfer], else kr16")
     add_motion_model_arg(p)
-    p.add_argument("--delay-ms", type=float, default=10.0, help="pre- and post-processing delay, each side")
+    p.add_argument("--delay-ms", type=float,
+                   help="pre- and post-processing delay, each side; default: the scenario's [transfer], else 10")
     p.add_argument("--trials", type=int, default=20)
     add_cycle_arg(p)
     p.add_argument("--settle-s", type=float, default=0.5, help="rest at the start pose before each trial")
@@ -41,21 +42,27 @@ def run(args: argparse.Namespace) -> int:
     from ..loopback import LoopbackFault, run_loopback
     from ..trials import print_progress
 
+    from ..virtual import TransferSettings
+
     scenario = scenario_from_args(args)
     positive("--trials", args.trials)
-    if not args.delay_ms >= args.cycle_ms:
-        raise ConfigError(f"--delay-ms must be at least one cycle ({args.cycle_ms:g} ms): the controller uses a "
-                          f"reply at its next cycle, got {args.delay_ms:g}")
+    transfer = TransferSettings.of(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,
+                                   args.motion_model, default_actuator="kr16")
+    args.actuator = transfer.actuator
+    pre_ms, post_ms = transfer.pre_delay_s * 1e3, transfer.post_delay_s * 1e3
+    if not pre_ms >= args.cycle_ms:
+        raise ConfigError(f"the pre-processing delay (--delay-ms) must be at least one cycle ({args.cycle_ms:g} ms): "
+                          f"the controller uses a reply at its next cycle, got {pre_ms:g}")
     for name in ("settle_s", "return_s"):
         if not getattr(args, name) >= 0:
             raise ConfigError(f"--{name.replace('_', '-')} must be zero or more seconds")
-    opts = options_for(args.actuator, args) if is_arm(args.actuator) else {}
+    opts = transfer.actuator_options if is_arm(args.actuator) else {}
     if args.space == "axis" and not is_arm(args.actuator):
         raise ConfigError(f"--space axis moves joints: --actuator {args.actuator} has none (use kr16 or irb120)")
     if args.can and args.can != "virtual":
         raise ConfigError("this loopback runs in one process on python-can's virtual bus; for a kernel bus run "
                           "rthshil serve --task rths --can socketcan:vcan0 and rsi-emulator --can socketcan:vcan0")
-    print(f"rthshil loopback: {scenario.name}, {args.actuator}, tau = {args.delay_ms:g} ms each side, "
+    print(f"rthshil loopback: {scenario.name}, {args.actuator}, tau = {pre_ms:g} + {post_ms:g} ms, "
           f"{args.trials} trials, cycle {args.cycle_ms:g} ms (RSI over UDP 127.0.0.1, CAN on the virtual bus)",
           file=sys.stderr)
     realtime_report = None
@@ -73,9 +80,10 @@ def run(args: argparse.Namespace) -> int:
         def monitor(server, emulator):
             return launcher.start(server, scenario.name, reference_at_command_period(server.task.scenario))
     try:
-        result = asyncio.run(run_loopback(scenario, args.actuator, args.delay_ms, args.trials, opts, args.record,
+        result = asyncio.run(run_loopback(scenario, args.actuator, pre_ms, args.trials, opts, args.record,
                                           args.settle_s, args.return_s, None if args.quiet else print_progress,
-                                          cycle_ms=args.cycle_ms, space=args.space, monitor=monitor))
+                                          cycle_ms=args.cycle_ms, space=args.space, monitor=monitor,
+                                          post_delay_ms=post_ms, controller=transfer.controller))
     except LoopbackFault as exc:
         print(f"rthshil loopback: {exc}", file=sys.stderr)
         if exc.summary is not None and args.json:

@@ -20,10 +20,12 @@ from .common import (add_cycle_arg, add_motion_model_arg, add_scenario_args, che
 def add_parser(sub) -> None:
     p = sub.add_parser("virtual", help="virtual RTHS experiment: trials of ILC + NPC")
     add_scenario_args(p)
-    p.add_argument("--actuator", default="second-order",
-                   help=f"one of {', '.join(ACTUATORS)}, or a comma list to compare (Fig. 6)")
+    p.add_argument("--actuator",
+                   help=f"one of {', '.join(ACTUATORS)}, or a comma list to compare (Fig. 6); default: the "
+                        "scenario's [transfer], else second-order")
     add_motion_model_arg(p)
-    p.add_argument("--delay-ms", type=float, default=10.0, help="tau on each side (total 2 tau)")
+    p.add_argument("--delay-ms", type=float,
+                   help="tau on each side (total 2 tau); default: the scenario's [transfer], else 10")
     p.add_argument("--trials", type=int, default=20)
     add_cycle_arg(p)
     p.add_argument("--lp", type=float, help="ILC learning gain Lp")
@@ -62,10 +64,10 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     positive("--trials", args.trials)
     scenario = at_command_period(scenario_from_args(args), args.cycle_ms * 1e-3)
-    actuators = check_actuators(args.actuator)
+    actuators = check_actuators(args.actuator or scenario.transfer.actuator or "second-order")
     entries = sweep_entries(args.sweep_delays) if args.sweep_delays else [(args.delay_ms, None)]
     for delay_ms, _ in entries:
-        if not delay_ms >= 0:
+        if delay_ms is not None and not delay_ms >= 0:
             raise ConfigError(f"a delay must be zero or more ms, got {delay_ms:g}")
     progress = None if args.quiet else print_progress
     writer = RecordWriter(args.record) if args.record else None
@@ -75,7 +77,10 @@ def run(args: argparse.Namespace) -> int:
             options = options_for(actuator, args)
             for delay_ms, cut in entries:
                 sc = scenario
-                label = f"tau = {delay_ms:g} ms"
+                transfer = TransferSettings.of(sc, actuator, None if delay_ms is None else delay_ms * 1e-3,
+                                               args.motion_model, options)
+                label = (f"tau = {delay_ms:g} ms" if delay_ms is not None else
+                         f"tau = {transfer.pre_delay_s * 1e3:g} + {transfer.post_delay_s * 1e3:g} ms")
                 if cut is not None:
                     sc = apply_overrides(scenario, {"ilc.q": "lowpass", "ilc.q_cut_hz": cut})
                     label += f", fQ,cut = {cut:g} Hz"
@@ -83,7 +88,6 @@ def run(args: argparse.Namespace) -> int:
                     label += f", fQ,cut = {sc.ilc.q_cut_hz:g} Hz"
                 if len(actuators) > 1:
                     label = f"{actuator}, {label}"
-                transfer = TransferSettings(delay_ms * 1e-3, delay_ms * 1e-3, actuator, options)
                 if progress and len(entries) * len(actuators) > 1:
                     print(f"-- {label}", file=sys.stderr)
                 on_trial = None
@@ -104,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     simulated = sum(r["simulated_s"] for r in results)
     out = results[0] if len(results) == 1 else {"scenario": scenario.name, "sweep": results}
     if any(is_arm(a) for a in actuators):
-        out["motion_model"] = args.motion_model
+        out["motion_model"] = args.motion_model or scenario.transfer.motion_model or "independent"
     out["command_period_s"] = scenario.solver.command_period_s
     out["simulated_s"] = simulated
     out["wall_s"] = wall
