@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .alignment import aligned_error, estimate_measurement_delay
 from .ilc import IterativeLearningController
 from .npc import PassivityController
 from .scenario import Scenario
@@ -121,6 +122,8 @@ class HybridLoop:
         self.trial = 0
         self.record = self._new_record()
         self._open = False
+        self.measurement_delay_s = scenario.ilc.measurement_delay_s if scenario.ilc.align == "fixed" else 0.0
+        self._delay_estimates: list[float] = []
 
     def _new_record(self) -> TrialRecord:
         n, c = self.scenario.trial_steps, self.cycles
@@ -137,7 +140,8 @@ class HybridLoop:
         self.npc.reset()
         self.record = self._new_record()
         self._zmeas_prev = self.z0
-        self._zdot_meas = 0.0
+        self._zdot_meas = self._zdot_meas_last = self._zdot_slope = 0.0
+        self._extrapolate = self.scenario.npc.zdot_meas == "extrapolated"
         self._force_ad = self.scenario.static_interface_force_n
         # dILC as floats: numpy scalars would carry numpy arithmetic down the whole
         # actuator/specimen chain (same values, several times the cost)
@@ -165,6 +169,7 @@ class HybridLoop:
         num, npc = self.numerical, self.npc
         steps = 0
         zdm = self._zdot_meas
+        slope = self._zdot_slope  # per step: 0 when held
         f_ad = self._force_ad
         i = rec.steps_done
         for f in forces:
@@ -182,10 +187,14 @@ class HybridLoop:
             num.step(f_ad)
             i += 1
             steps += 1
+            zdm += slope
         rec.steps_done = i
         self._force_ad = f_ad
         if steps:
-            self._zdot_meas = (z_meas - self._zmeas_prev) / (steps * self.dt)
+            v = (z_meas - self._zmeas_prev) / (steps * self.dt)
+            if self._extrapolate:
+                self._zdot_slope = (v - self._zdot_meas_last) / self.every
+            self._zdot_meas = self._zdot_meas_last = v
         self._zmeas_prev = z_meas
         z = num.z
         e = z - z_meas
@@ -213,8 +222,25 @@ class HybridLoop:
         self._open = False
         self.trial += 1
         if self.learnable(rec):
-            self.ilc.update(rec.e_track)
+            self.ilc.update(self.learning_error(rec))
         return rec
+
+    def learning_error(self, rec: TrialRecord) -> np.ndarray:
+        """What Eq. 1 learns from: ``e_track``, or with ``ilc.align`` the error re-aligned by
+        the measurement-side delay (:mod:`rthshil.alignment`), whose estimate is kept in
+        :attr:`measurement_delay_s` (the mean over the trials estimated so far)."""
+        s = self.scenario.ilc
+        if s.align == "none":
+            return rec.e_track
+        if s.align == "estimate":
+            est = estimate_measurement_delay(rec.t_step, rec.force_meas, rec.t_cycle, rec.z_meas,
+                                             self.scenario.static_interface_force_n, dt=self.dt)
+            if est is not None:
+                self._delay_estimates.append(est)
+            self.measurement_delay_s = float(np.mean(self._delay_estimates)) if self._delay_estimates else 0.0
+        else:
+            self.measurement_delay_s = s.measurement_delay_s
+        return aligned_error(rec.t_cycle, rec.z_cycle, rec.z_meas, self.measurement_delay_s)
 
     def learnable(self, rec: TrialRecord) -> bool:
         """A trial Eq. 1 may learn from: complete, every tracking error finite and within the

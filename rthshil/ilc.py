@@ -2,6 +2,9 @@
 
     dILC_{j+1} = Q (L e_track,j + dILC_j),   L = Lp,   e_track = z - z'meas
 
+(with ``lead_s`` > 0 the learning function is ``L = Lp q^m``: the error ``m = lead_s / T``
+samples later, a phase lead over the loop's delay; the paper's Eq. 1 is ``lead_s = 0``)
+
 ``e_track,j`` and ``dILC_j`` are whole-trial signals sampled at the command rate (250 Hz).
 The robustness filter Q is either a zero-phase low-pass (a Butterworth filter of order
 ``q_order`` run forward and backward by ``scipy.signal.sosfiltfilt``, so its gain at the
@@ -22,6 +25,7 @@ class IterativeLearningController:
     def __init__(self, settings: IlcSettings, samples: int, sample_period_s: float):
         self.settings = settings
         self.samples = samples
+        self.sample_period_s = sample_period_s
         self.delta = np.zeros(samples)
         self.trials_learned = 0
         self._sos = None
@@ -51,6 +55,9 @@ class IterativeLearningController:
         if not np.all(np.isfinite(e)):
             raise ValueError("e_track holds non-finite values: the trial is not usable for learning")
         if self.settings.enabled:
+            m = round(self.settings.lead_s / self.sample_period_s)
+            if m:  # phase lead: the error m samples later, the last one held
+                e = np.concatenate([e[m:], np.full(min(m, e.size), e[-1])])[: e.size]
             self.delta = self.robustness_filter(self.settings.lp * e + self.delta)
             self.trials_learned += 1
         return self.delta

@@ -102,3 +102,28 @@ def test_the_npc_filter_coefficients_are_the_zoh_discretisation(t_lp, dt):
     a, b = first_order_lowpass(t_lp, dt)
     assert a == pytest.approx(float(-den[1] / den[0]), rel=1e-14)
     assert b == pytest.approx(float(num.ravel()[-1] / den[0]), rel=1e-12)
+
+
+def test_a_phase_lead_learns_from_the_error_that_many_samples_later():
+    ilc = IterativeLearningController(IlcSettings(lp=1.0, q="scalar", q_scalar=1.0, lead_s=0.008), 5, 0.004)
+    np.testing.assert_array_equal(ilc.update(np.array([1.0, 2.0, 3.0, 4.0, 5.0])), [3.0, 4.0, 5.0, 5.0, 5.0])
+    plain = IterativeLearningController(IlcSettings(lp=1.0, q="scalar", q_scalar=1.0), 5, 0.004)
+    np.testing.assert_array_equal(plain.update(np.array([1.0, 2.0, 3.0, 4.0, 5.0])), [1.0, 2.0, 3.0, 4.0, 5.0])
+
+
+def test_extrapolated_zdot_meas_moves_by_the_velocity_change_each_step():
+    from dataclasses import replace
+
+    from rthshil.hybrid import HybridLoop
+    from rthshil.scenario import load_scenario
+
+    sc = load_scenario("kist-table1")
+    for mode, expect in (("held", [0.1, 0.1, 0.1, 0.1]), ("extrapolated", [0.1, 0.125, 0.15, 0.175])):
+        loop = HybridLoop(replace(sc, npc=replace(sc.npc, zdot_meas=mode)))
+        loop.start_trial()
+        f = [sc.static_interface_force_n] * 4
+        z0 = loop.z0
+        loop.cycle(z0, ())
+        loop.cycle(z0 + 0.004 * 0.1, f)  # measured velocity 0.1 m/s (0 before)
+        loop.cycle(z0 + 0.004 * 0.2, f)  # steps 4..7 see it; the slope is (0.1 - 0) / 4 per step
+        np.testing.assert_allclose(loop.record.zdot_meas_held[4:8], expect, rtol=1e-12)
