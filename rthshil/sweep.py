@@ -4,8 +4,9 @@ A grid file (TOML) names the base scenario, the campaign and the axes to vary::
 
     scenario = "kist-table1"          # built-in or a scenario file (relative to the grid file)
     trials = 20
-    actuators = ["second-order", "kr16"]
-    delays_ms = [10.0, 30.0]          # tau, each side
+    actuators = ["second-order", "kr16"]   # default: the scenario's [transfer], else second-order
+    delays_ms = [10.0, 30.0]          # tau, each side; default: the scenario's [transfer], else 10
+    seeds = [0, 1, 2]                 # the controller's noise seeds (transfer.controller.seed)
     [grid]                            # any scenario field by its dotted name (as --set)
     "ilc.q_cut_hz" = [2.0, 4.0, 8.0]
     "npc.gd_kg_per_s" = [200.0, 800.0]
@@ -19,7 +20,10 @@ error, never retried silently. The tidy table (``results.csv``, ``results.json``
 point, its settings as columns, then its figures) and the heat maps are written from that file.
 
 Figures per point: ``e_rms_rel_first``, ``e_rms_rel_last``, ``ratio`` (first / last),
-``npc_max_force_n`` (over the campaign), ``diverged``, ``wall_s``, ``error``.
+``npc_max_force_n`` (over the campaign), ``contact_onset_error_ms`` (the last trial's contact
+onset against the reference's), ``diverged``, ``wall_s``, ``error``, and ``e_rms_rel_curve``
+(every trial's, in the JSON only). With delay-aware ILC (``ilc.align``) the e_rms_rel figures
+are of the error it learns on, re-aligned by the measurement-side delay.
 """
 
 from __future__ import annotations
@@ -36,15 +40,17 @@ from typing import Any, Callable, Iterable
 
 from .config import ConfigError, load_toml
 
-FIGURES = ("e_rms_rel_first", "e_rms_rel_last", "ratio", "npc_max_force_n", "diverged", "wall_s", "error")
+FIGURES = ("e_rms_rel_first", "e_rms_rel_last", "ratio", "npc_max_force_n", "contact_onset_error_ms", "diverged",
+           "wall_s", "error")
+NUMERIC = FIGURES[:5]
 
 
 @dataclass(frozen=True)
 class Grid:
     scenario: str
     trials: int
-    actuators: tuple[str, ...]
-    delays_ms: tuple[float, ...]
+    actuators: tuple[str | None, ...]  # None: the scenario's [transfer]
+    delays_ms: tuple[float | None, ...]
     axes: dict[str, tuple[Any, ...]]
     name: str = "sweep"
 
@@ -65,7 +71,7 @@ def load_grid(path: str | Path) -> Grid:
     if not p.exists():
         raise ConfigError(f"no grid file {path}")
     data = load_toml(p)
-    known = {"scenario", "trials", "actuators", "delays_ms", "grid", "name"}
+    known = {"scenario", "trials", "actuators", "delays_ms", "grid", "name", "seeds"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ConfigError(f"{p.name}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
@@ -75,16 +81,23 @@ def load_grid(path: str | Path) -> Grid:
     trials = data.get("trials", 20)
     if not isinstance(trials, int) or trials < 1:
         raise ConfigError(f"{p.name}: trials must be a positive whole number, got {trials!r}")
-    actuators = tuple(data.get("actuators", ["second-order"]))
+    actuators = tuple(data.get("actuators", [None]))
     for a in actuators:
+        if a is None:
+            continue
         if a not in ACTUATORS:
             raise ConfigError(f"{p.name}: unknown actuator {a!r} (choose from {', '.join(ACTUATORS)})")
-    delays = tuple(float(d) for d in data.get("delays_ms", [10.0]))
-    if any(not (math.isfinite(d) and d >= 0) for d in delays):
+    delays = tuple(float(d) for d in data["delays_ms"]) if "delays_ms" in data else (None,)
+    if any(not (math.isfinite(d) and d >= 0) for d in delays if d is not None):
         raise ConfigError(f"{p.name}: delays_ms must be zero or more, got {list(delays)}")
     axes = data.get("grid", {})
     if not isinstance(axes, dict) or any(not isinstance(v, list) or not v for v in axes.values()):
         raise ConfigError(f"{p.name}: [grid] maps each dotted scenario key to a non-empty list of values")
+    seeds = data.get("seeds")
+    if seeds is not None:
+        if not isinstance(seeds, list) or not seeds or any(not isinstance(s, int) or s < 0 for s in seeds):
+            raise ConfigError(f"{p.name}: seeds must be a non-empty list of whole numbers >= 0, got {seeds!r}")
+        axes = {**axes, "transfer.controller.seed": seeds}
     grid = Grid(scenario, trials, actuators, delays, {k: tuple(v) for k, v in axes.items()},
                 str(data.get("name", p.stem)))
     _check_keys(grid)
@@ -115,19 +128,27 @@ def run_point(scenario: str, trials: int, point: dict[str, Any]) -> dict[str, An
         from .scenario import load_scenario
         from .virtual import TransferSettings, VirtualExperiment
 
+        from .refcache import cached_reference
+
         overrides = {k: v for k, v in point.items() if k not in ("actuator", "delay_ms")}
         sc = load_scenario(scenario)
         sc = apply_overrides(sc, overrides) if overrides else sc
-        tau = point["delay_ms"] * 1e-3
-        opts = actuator_options(point["actuator"], None, None, None)
-        result = VirtualExperiment(sc, TransferSettings(tau, tau, point["actuator"], opts)).run(trials)
-        first, last = result.trials[0].e_rms_rel, result.trials[-1].e_rms_rel
+        actuator, delay = point.get("actuator"), point.get("delay_ms")
+        opts = actuator_options(actuator, None, None, None) if actuator else None
+        transfer = TransferSettings.of(sc, actuator, None if delay is None else delay * 1e-3, options=opts)
+        ref = cached_reference(sc) if sc.numerical.opensees is None else None
+        result = VirtualExperiment(sc, transfer).run(trials, ref)
+        # the error ILC learns on: e_track, or with delay-aware ILC the error at the robot itself
+        curve = [t.e_rms_rel if t.e_rms_rel_aligned is None else t.e_rms_rel_aligned for t in result.trials]
+        first, last = curve[0], curve[-1]
+        onset = result.as_dict()["trials"][-1].get("contact_onset_error_ms")
         figures = {"e_rms_rel_first": first, "e_rms_rel_last": last,
                    "ratio": first / last if last > 0 else math.nan,
                    "npc_max_force_n": max(t.npc_max_force_n for t in result.trials),
-                   "diverged": bool(result.diverged), "error": None}
+                   "contact_onset_error_ms": math.nan if onset is None else onset,
+                   "diverged": bool(result.diverged), "error": None, "e_rms_rel_curve": curve}
     except Exception as exc:  # a bad point is a row with its error, not a dead sweep
-        figures = {name: math.nan for name in FIGURES[:4]} | {"diverged": None, "error": f"{type(exc).__name__}: {exc}"}
+        figures = {name: math.nan for name in NUMERIC} | {"diverged": None, "error": f"{type(exc).__name__}: {exc}"}
     return figures | {"wall_s": time.perf_counter() - t0}
 
 

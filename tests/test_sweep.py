@@ -107,3 +107,21 @@ def test_no_scheduler_answering_is_a_config_error(tmp_path):
     pytest.importorskip("distributed", reason="the cluster extra (pip install '.[cluster]')")
     with pytest.raises(ConfigError, match="no Dask scheduler answers"):
         run_sweep(_grid(tmp_path), tmp_path / "x", scheduler="tcp://127.0.0.1:9")
+
+
+def test_seeds_are_an_axis_of_the_controllers_noise(tmp_path):
+    grid = _grid(tmp_path, 'scenario = "kist-table2-experiment"\ntrials = 1\nseeds = [0, 1, 2]\n')
+    points = grid.points()
+    assert [p["transfer.controller.seed"] for p in points] == [0, 1, 2]
+    assert all(p["actuator"] is None and p["delay_ms"] is None for p in points)  # the scenario's [transfer]
+    a, b = (run_point(grid.scenario, 1, p) for p in points[:2])
+    assert a["error"] is None and b["error"] is None
+    assert a["e_rms_rel_first"] != b["e_rms_rel_first"]  # another seed, other noise and delays
+    assert run_point(grid.scenario, 1, points[0])["e_rms_rel_first"] == a["e_rms_rel_first"]  # repeatable
+    assert len(a["e_rms_rel_curve"]) == 1 and "contact_onset_error_ms" in a
+
+
+@pytest.mark.parametrize("seeds", ["[-1]", "[]", '["a"]', "3"])
+def test_bad_seeds_are_refused(tmp_path, seeds):
+    with pytest.raises(ConfigError, match="seeds"):
+        _grid(tmp_path, f'scenario = "kist-table1"\nseeds = {seeds}\n')

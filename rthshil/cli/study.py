@@ -1,0 +1,100 @@
+"""``rthshil study kuka-experiment``: the ablation over the paper's suspects, and its loopback check."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .common import positive, write_json
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("study", help="studies: kuka-experiment (why ILC did not converge on the KR16)")
+    p.add_argument("study", choices=("kuka-experiment",))
+    p.add_argument("--trials", type=int, default=25)
+    p.add_argument("--seeds", type=int, default=3, help="noise seeds per configuration (at least 3 for the table)")
+    p.add_argument("--workers", type=int, default=0, help="worker processes (default: one per CPU)")
+    p.add_argument("--out", default="study-kuka-experiment", help="output folder; a second run resumes it")
+    p.add_argument("--loopback-trials", type=int, default=25,
+                   help="trials of the full loopback that confirms baseline and best (0: none)")
+    p.add_argument("--only", help="comma list of configuration names (default: all)")
+    p.add_argument("--json", help="the study's JSON also here ('-' for stdout)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..config import ConfigError
+    from ..study import CONFIGS, run_study, write_outputs
+
+    positive("--trials", args.trials)
+    positive("--seeds", args.seeds)
+    if args.workers < 0 or args.loopback_trials < 0:
+        raise ConfigError("--workers and --loopback-trials must be zero or more")
+    configs = CONFIGS
+    if args.only:
+        names = [n.strip() for n in args.only.split(",") if n.strip()]
+        unknown = sorted(set(names) - {c.name for c in CONFIGS})
+        if unknown:
+            raise ConfigError(f"--only: unknown configuration(s) {', '.join(unknown)} "
+                              f"(choose from {', '.join(c.name for c in CONFIGS)})")
+        configs = tuple(c for c in CONFIGS if c.name in names)
+
+    def progress(i, n, row):
+        what = ", ".join(f"{k}={v}" for k, v in row.items() if "." in k)
+        res = f"ERROR {row['error']}" if row.get("error") else \
+            f"e_rms_rel {row['e_rms_rel_first']:.2e} -> {row['e_rms_rel_last']:.2e}"
+        print(f"[{i}/{n}] {what or 'baseline'}: {res} ({row['wall_s']:.1f} s)", file=sys.stderr, flush=True)
+
+    out = Path(args.out)
+    study = run_study(out, args.trials, args.seeds, args.workers, configs, None if args.quiet else progress)
+    if args.loopback_trials:
+        study["loopback"] = _loopback(configs, args.loopback_trials, out, args.quiet)
+    study["files"] = write_outputs(study, out)
+    if args.json:
+        write_json(args.json, study)
+    for r in study["rows"]:
+        print(f"{r['name']:>30}: {r['e_rms_rel_first']:.2e} -> {r['e_rms_rel_last']:.2e} ({r['ratio']:.2f}x), "
+              f"NPC {r['npc_max_force_n']:.1f} N, contact {r['contact_onset_error_ms']:+.1f} ms", file=sys.stderr)
+    errors = sum(len(r["errors"]) for r in study["rows"]) + sum(1 for x in study.get("loopback", []) if x.get("fault"))
+    print(f"study kuka-experiment -> {study['files']['markdown']}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+def _loopback(configs, trials: int, out: Path, quiet: bool) -> list[dict]:
+    """Baseline and best in the full loopback (server, emulator, sensor over UDP and CAN)."""
+    import asyncio
+
+    from ..loopback import LoopbackFault, run_loopback
+    from ..overrides import apply_overrides
+    from ..scenario import load_scenario
+    from ..study import SCENARIO
+    from ..trials import print_progress
+    from ..virtual import TransferSettings
+
+    rows = []
+    for c in configs:
+        if c.name not in ("baseline", "best"):
+            continue
+        sc = load_scenario(SCENARIO)
+        sc = apply_overrides(sc, c.changes) if c.changes else sc
+        tr = TransferSettings.of(sc, default_actuator="kr16")
+        print(f"-- loopback: {c.name}, {trials} trials (real time)", file=sys.stderr)
+        try:
+            result = asyncio.run(run_loopback(sc, tr.actuator, tr.pre_delay_s * 1e3, trials, tr.actuator_options,
+                                              record=str(out / f"loopback-{c.name}.csv"),
+                                              progress=None if quiet else print_progress,
+                                              post_delay_ms=tr.post_delay_s * 1e3, controller=tr.controller))
+        except LoopbackFault as exc:
+            rows.append({"name": c.name, "fault": str(exc)})
+            continue
+        d = result.as_dict()
+        learned = [t for t in d["trials"] if not t["repeated"]]
+        curve = [t["e_rms_rel"] if t.get("e_rms_rel_aligned") is None else t["e_rms_rel_aligned"] for t in learned]
+        rows.append({"name": c.name, "trials": len(learned), "e_rms_rel_first": curve[0], "e_rms_rel_last": curve[-1],
+                     "ratio": curve[0] / curve[-1] if curve[-1] > 0 else None,
+                     "npc_max_force_n": max(t["npc_max_force_n"] for t in learned),
+                     "contact_onset_error_ms": learned[-1].get("contact_onset_error_ms"),
+                     "late_packets": d["late_packets"], "fault": d["fault"], "e_rms_rel_curve": curve})
+    return rows

@@ -1,0 +1,176 @@
+"""``rthshil study kuka-experiment``: why ILC did not converge on the paper's KR16, factor by factor.
+
+The baseline is the ``kist-table2-experiment`` scenario (Table 2 on the realistic KR C4 of
+:mod:`rthshil.krc4`). Each configuration changes the baseline by a few scenario keys (the
+suspects Kist et al. list, each alone, then the combinations that matter); every configuration
+runs with several noise seeds (``transfer.controller.seed``) as points of :mod:`rthshil.sweep`
+(parallel worker processes, resumable from ``points.jsonl``). The rows are the seed means.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .sweep import Grid, Store, _execute, point_key
+
+SCENARIO = "kist-table2-experiment"
+C = "transfer.controller."
+
+
+@dataclass(frozen=True)
+class Config:
+    name: str
+    changes: dict[str, Any]
+    why: str
+
+
+# The ILC the virtual runs use (Table 1): a zero-phase 4 Hz low-pass Q and Lp = 0.5.
+ILC_TABLE1 = {"ilc.q": "lowpass", "ilc.q_cut_hz": 4.0, "ilc.lp": 0.5}
+IDEAL_CONTROLLER = {C + "processing_jitter_s": 0.0, C + "processing_walk_s": 0.0, C + "clock_drift_ppm": 0.0,
+                    C + "clock_phase_s": 0.0, C + "start_pose_error_m": 0.0, C + "gravity_compensation": 1.0,
+                    C + "sensor_noise_n": 0.0}
+# The best controller found for Table 2's experiment (docs/kuka-experiment.md): the virtual
+# runs' ILC with a 6 Hz Q, no P controller, delay-aware, a 40 ms phase lead, and the NPC's
+# power filter slowed to 30 ms.
+BEST_CONTROLLER = {**ILC_TABLE1, "ilc.q_cut_hz": 6.0, "kp": 0.0, "ilc.align": "estimate", "ilc.lead_s": 0.04,
+                   "npc.t_lp_s": 0.03}
+# Table 2 lowered the numerical substructure's damping from Table 1's 500 to 100 kg/s, which the
+# paper does not list among its suspects; with 500 the same controller converges.
+TABLE1_DAMPING = {"numerical.damping_n_s_per_m": 500.0}
+BEST = {**BEST_CONTROLLER, **TABLE1_DAMPING}
+
+CONFIGS: tuple[Config, ...] = (
+    Config("baseline", {}, "Table 2 on the realistic KR C4"),
+    # the paper's suspects, one at a time
+    Config("q-lowpass", {"ilc.q": "lowpass", "ilc.q_cut_hz": 4.0}, "zero-phase 4 Hz low-pass Q instead of 0.85"),
+    Config("lp-0.5", {"ilc.lp": 0.5}, "learning gain of the virtual runs"),
+    Config("ilc-table1", ILC_TABLE1, "both: the ILC of the virtual runs"),
+    Config("no-kp", {"kp": 0.0}, "task-space P controller off"),
+    Config("npc-gd-400", {"npc.gd_kg_per_s": 400.0}, "NPC gain halved"),
+    Config("npc-zdot-extrapolated", {"npc.zdot_meas": "extrapolated"},
+           "z'dot_meas extrapolated each 1 ms step instead of held over the command period"),
+    Config("synchronised", {C + "clock_drift_ppm": 0.0, C + "clock_phase_s": 0.0}, "PC and KR C4 clocks in step"),
+    Config("steady-processing", {C + "processing_jitter_s": 0.0, C + "processing_walk_s": 0.0},
+           "KR C4 processing delay constant"),
+    Config("exact-start", {C + "start_pose_error_m": 0.0}, "start pose exact"),
+    Config("no-noise", {C + "sensor_noise_n": 0.0}, "force sensor without noise"),
+    Config("exact-gravity", {C + "gravity_compensation": 1.0}, "payload data exact"),
+    Config("ideal-controller", IDEAL_CONTROLLER, "every KR C4 imperfection off"),
+    Config("delay-aware", {"ilc.align": "estimate"}, "ILC on the error re-aligned by the estimated measurement delay"),
+    Config("stiff-servo", {"transfer.joint_bandwidth_hz": 20.0}, "joint loops at 20 Hz instead of 8 Hz (hardware)"),
+    Config("table1-damping", TABLE1_DAMPING, "numerical damping of the virtual runs, 500 instead of 100 kg/s"),
+    # the combinations that matter
+    Config("ilc-table1+no-kp", {**ILC_TABLE1, "kp": 0.0}, "the virtual runs' ILC, no P controller"),
+    Config("ilc-table1+no-kp+delay-aware", {**ILC_TABLE1, "kp": 0.0, "ilc.align": "estimate"},
+           "and delay-aware ILC"),
+    Config("ilc-table1+no-kp+delay-aware+lead", {**ILC_TABLE1, "kp": 0.0, "ilc.align": "estimate",
+                                                  "ilc.lead_s": 0.04, "ilc.q_cut_hz": 6.0},
+           "and a 40 ms phase lead, Q at 6 Hz"),
+    Config("best-controller", BEST_CONTROLLER, "that, with the NPC's power filter at 30 ms: the best controller "
+           "found for Table 2's experiment"),
+    Config("best-controller+stiff-servo", {**BEST_CONTROLLER, "transfer.joint_bandwidth_hz": 20.0},
+           "the best controller on 20 Hz joint loops"),
+    Config("ilc-table1+no-kp+table1-damping", {**ILC_TABLE1, "kp": 0.0, **TABLE1_DAMPING},
+           "the virtual runs' ILC, no P controller, Table 1's numerical damping"),
+    Config("best", BEST, "the best controller on Table 1's numerical damping"),
+)
+
+
+def config_points(configs: tuple[Config, ...], seeds: int) -> list[tuple[str, dict]]:
+    """(config name, sweep point) for every configuration and seed."""
+    return [(c.name, {**c.changes, C + "seed": s}) for c in configs for s in range(seeds)]
+
+
+def _mean(values: list[float]) -> float:
+    ok = [v for v in values if v is not None and isinstance(v, (int, float)) and math.isfinite(v)]
+    return sum(ok) / len(ok) if ok else math.nan
+
+
+def run_study(out: str | Path, trials: int = 25, seeds: int = 3, workers: int = 0,
+              configs: tuple[Config, ...] = CONFIGS, progress: Callable[[int, int, dict], None] | None = None) -> dict:
+    """Every configuration x seed as a sweep point (resumable), then the rows (seed means)."""
+    out = Path(out)
+    grid = Grid(SCENARIO, trials, (None,), (None,), {}, "kuka-experiment")
+    store = Store(out)
+    named = config_points(configs, seeds)
+    keyed = [(point_key(p, grid), name, p) for name, p in named]
+    todo = [(k, p) for k, _, p in keyed if k not in store.done]
+    for i, (key, point, figures) in enumerate(_execute(grid, todo, workers, None), 1):
+        row = {"key": key, **point, **figures}
+        store.add(row)
+        if progress:
+            progress(i, len(todo), row)
+    rows = []
+    for c in configs:
+        done = [store.done[k] for k, name, _ in keyed if name == c.name and k in store.done]
+        curves = [r.get("e_rms_rel_curve") or [] for r in done]
+        length = min((len(x) for x in curves), default=0)
+        curve = [_mean([x[i] for x in curves]) for i in range(length)]
+        first, last = _mean([r["e_rms_rel_first"] for r in done]), _mean([r["e_rms_rel_last"] for r in done])
+        rows.append({
+            "name": c.name, "changes": c.changes, "why": c.why, "seeds": len(done),
+            "e_rms_rel_first": first, "e_rms_rel_last": last,
+            "ratio": first / last if last > 0 else math.nan,
+            "ratio_per_seed": [r["ratio"] for r in done],
+            "npc_max_force_n": max((r["npc_max_force_n"] for r in done), default=math.nan),
+            "contact_onset_error_ms": _mean([r["contact_onset_error_ms"] for r in done]),
+            "diverged_seeds": sum(bool(r.get("diverged")) for r in done),
+            "errors": [r["error"] for r in done if r.get("error")],
+            "e_rms_rel_curve": curve,
+        })
+    return {"study": "kuka-experiment", "scenario": SCENARIO, "trials": trials, "seeds": seeds, "rows": rows}
+
+
+def markdown(study: dict) -> str:
+    """The rows as a Markdown table."""
+    lines = [f"Study `kuka-experiment` on `{study['scenario']}`: {study['trials']} trials, {study['seeds']} seeds "
+             "per row (means).", "",
+             "| configuration | changes | e_rms_rel trial 1 | last | ratio | max NPC force (N) | contact onset (ms) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in study["rows"]:
+        changes = ", ".join(f"{k.replace(C, '')}={v}" for k, v in r["changes"].items()) or "-"
+        lines.append(f"| {r['name']} | {changes} | {r['e_rms_rel_first']:.2e} | {r['e_rms_rel_last']:.2e} | "
+                     f"{r['ratio']:.2f} | {r['npc_max_force_n']:.1f} | {r['contact_onset_error_ms']:+.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(study: dict, out: str | Path) -> dict:
+    """``study.json``, ``study.md`` and (with matplotlib) ``convergence.png`` in ``out``."""
+    out = Path(out)
+    clean = json.loads(json.dumps(study, default=str).replace("NaN", "null"))
+    (out / "study.json").write_text(json.dumps(clean, indent=1) + "\n")
+    (out / "study.md").write_text(markdown(study))
+    files = {"json": str(out / "study.json"), "markdown": str(out / "study.md")}
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return files
+    fig, ax = plt.subplots(figsize=(11, 5.5))
+    colours = plt.get_cmap("tab20").colors
+    solid = ("baseline", "best-controller", "best")
+    for i, r in enumerate(study["rows"]):
+        if r["e_rms_rel_curve"]:
+            main = r["name"] in solid
+            ax.semilogy(range(1, len(r["e_rms_rel_curve"]) + 1), r["e_rms_rel_curve"], "-" if main else ":",
+                        color=colours[i % len(colours)], label=r["name"], linewidth=2.5 if main else 1.2)
+    for r in study.get("loopback", []):
+        if r.get("e_rms_rel_curve"):
+            ax.semilogy(range(1, len(r["e_rms_rel_curve"]) + 1), r["e_rms_rel_curve"], "k--", linewidth=1.5,
+                        label=f"loopback: {r['name']}")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("e_rms_rel (mean over seeds)")
+    ax.set_title("KR16 on a realistic KR C4 (kist-table2-experiment)")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png", dpi=110)
+    plt.close(fig)
+    files["figure"] = str(out / "convergence.png")
+    return files
