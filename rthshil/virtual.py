@@ -11,7 +11,7 @@ trial starts from the same initial state (the robot "returns to the start pose")
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -114,6 +114,7 @@ class CampaignResult:
             "diverged": self.diverged,
             "fault": self.fault,
             "actuator_limit_violations": self.limit_violations,
+            "controller": None if self.transfer.controller.ideal else asdict(self.transfer.controller),
             "simulated_s": self.simulated_s,
             "wall_s": self.wall_s,
         }

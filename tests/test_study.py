@@ -61,3 +61,14 @@ def test_the_cli_refuses_an_unknown_configuration(tmp_path):
     p = subprocess.run([sys.executable, "-m", "rthshil", "study", "kuka-experiment", "--only", "nonsense",
                         "--out", str(tmp_path)], capture_output=True, text=True)
     assert p.returncode == 2 and "nonsense" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_the_loopback_runs_the_experiment_scenario_on_its_transfer_system(tmp_path):
+    out = tmp_path / "l.json"
+    p = subprocess.run([sys.executable, "-m", "rthshil", "loopback", "--scenario", "kist-table2-experiment",
+                        "--trials", "1", "--quiet", "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert (d["actuator"], d["pre_delay_ms"], d["post_delay_ms"]) == ("kr16", 16.0, 16.0)
+    assert d["controller"]["start_pose_error_m"] == 0.001 and d["controller"]["clock_drift_ppm"] == 50.0
+    assert d["emulator"]["actuator"] == "kr16" and len(d["trials"]) >= 1
