@@ -17,6 +17,9 @@ error ``e_track = z - z'meas`` is recorded, and the command is returned:
 
     zad = z + dILC + Kp (z - z'meas)         (bounded to z0 +- command_limit_m)
 
+or, with a delay compensator (:mod:`rthshil.compensators`, ``[compensator]``), ``z`` replaced by
+the compensator's command for it: ``zad = z0 + C(z - z0) + dILC + Kp (z - z'meas)``.
+
 Cycle 0 (at t = 0) takes no force samples and returns the first command. A trial of
 N command periods has N + 1 cycles; :meth:`end_trial` applies Eq. 1 for the next trial.
 No clocks, sockets or threads: the virtual experiment, the server and the emulator all
@@ -30,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .alignment import aligned_error, estimate_measurement_delay
+from .compensators import NoCompensation, make_compensator
 from .ilc import IterativeLearningController
 from .npc import PassivityController
 from .scenario import Scenario
@@ -122,6 +126,7 @@ class HybridLoop:
         self.trial = 0
         self.record = self._new_record()
         self._open = False
+        self.compensator = make_compensator(scenario.compensator, scenario.solver.command_period_s)
         self.measurement_delay_s = scenario.ilc.measurement_delay_s if scenario.ilc.align == "fixed" else 0.0
         self._delay_estimates: list[float] = []
 
@@ -142,6 +147,9 @@ class HybridLoop:
         self._zmeas_prev = self.z0
         self._zdot_meas = self._zdot_meas_last = self._zdot_slope = 0.0
         self._extrapolate = self.scenario.npc.zdot_meas == "extrapolated"
+        self.compensator.reset()
+        self._compensate = not isinstance(self.compensator, NoCompensation)
+        self._u_sent = 0.0
         self._force_ad = self.scenario.static_interface_force_n
         # dILC as floats: numpy scalars would carry numpy arithmetic down the whole
         # actuator/specimen chain (same values, several times the cost)
@@ -200,7 +208,11 @@ class HybridLoop:
         e = z - z_meas
         # A catch-up cycle lands on the command instant its steps reached.
         k = min(num.k // self.every, self.cycles - 1) if steps else k
-        zad = z + self._delta[k] + self.kp * e
+        if self._compensate:  # the outer-loop compensator acts on the numerical command
+            z0 = self.z0
+            zad = z0 + self.compensator.command(z - z0, z_meas - z0, self._u_sent) + self._delta[k] + self.kp * e
+        else:
+            zad = z + self._delta[k] + self.kp * e
         lo, hi = self.z0 - self.command_limit, self.z0 + self.command_limit
         if not lo <= zad <= hi:
             rec.command_clipped += 1
@@ -214,6 +226,7 @@ class HybridLoop:
         rec.e_track[k] = e
         rec.z_command[k] = zad
         rec.cycles_done = k + 1
+        self._u_sent = zad - self.z0
         return zad
 
     def end_trial(self) -> TrialRecord:

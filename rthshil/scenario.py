@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Literal
 
 from .config import ConfigError, from_mapping, load_toml
+from .compensators import CompensatorSettings
 from .krc4 import ControllerImperfections
 
 IntegratorName = Literal["ode3", "rk4", "ode8", "exact"]
@@ -283,6 +284,7 @@ class Scenario:
     npc: NpcSettings = field(default_factory=NpcSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
     transfer: TransferSpec = field(default_factory=TransferSpec)
+    compensator: CompensatorSettings = field(default_factory=CompensatorSettings)
 
     def __post_init__(self) -> None:
         positive = {

@@ -89,6 +89,7 @@ class CampaignResult:
     diverged: bool
     fault: str | None = None
     limit_violations: int = 0
+    compensator: dict | None = None  # its summary (identified coefficients, ...)
 
     def fidelity(self) -> dict[str, float]:
         """The final trial against the reference: z'meas vs z_ref, F'ad vs F_ref (RMS)."""
@@ -115,6 +116,7 @@ class CampaignResult:
             "fault": self.fault,
             "actuator_limit_violations": self.limit_violations,
             "controller": None if self.transfer.controller.ideal else asdict(self.transfer.controller),
+            "compensator": self.compensator,
             "simulated_s": self.simulated_s,
             "wall_s": self.wall_s,
         }
@@ -202,7 +204,7 @@ class VirtualExperiment:
             self.scenario.name, self.transfer, driver.results, driver.last_record, driver.first_record, reference,
             simulated_s=steps * self.dt, wall_s=time.perf_counter() - t_wall,
             diverged=any(not r.stable for r in driver.results), fault=self.fault,
-            limit_violations=self.motion.limit_violations,
+            limit_violations=self.motion.limit_violations, compensator=self.loop.compensator.summary(),
         )
 
 

@@ -40,6 +40,13 @@ def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
                    help="joint-space motion model of the arms (default: the scenario's [transfer], else independent)")
 
 
+def add_compensator_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--compensator", choices=("none", "extrapolation", "ats"),
+                   help="delay compensator between the numerical command and zad (default: the scenario's)")
+    p.add_argument("--compensator-delay-ms", type=float,
+                   help="the delay it compensates (extrapolation) or starts from (ats)")
+
+
 def add_monitor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--monitor", metavar="HOST:PORT",
                    help="start the live browser monitor (its own process), the page at http://HOST:PORT/")
@@ -104,6 +111,10 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         overrides["npc.enabled"] = False
     if getattr(args, "no_ilc", False):
         overrides["ilc.enabled"] = False
+    if getattr(args, "compensator", None):
+        overrides["compensator.kind"] = args.compensator
+    if getattr(args, "compensator_delay_ms", None) is not None:
+        overrides["compensator.delay_s"] = args.compensator_delay_ms * 1e-3
     if getattr(args, "integrator", None):
         overrides["solver.integrator"] = args.integrator
     return apply_overrides(scenario, overrides) if overrides else scenario

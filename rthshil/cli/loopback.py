@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..actuators import ACTUATORS
 from ..config import ConfigError
-from .common import (add_cycle_arg, add_monitor_args, add_motion_model_arg, add_scenario_args, is_arm,
+from .common import (add_compensator_args, add_cycle_arg, add_monitor_args, add_motion_model_arg, add_scenario_args, is_arm,
                      monitor_launcher, positive, scenario_from_args, write_json)
 
 
@@ -32,6 +32,7 @@ def add_parser(sub) -> None:
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="SCHED_FIFO priority for the process and its threads, where permitted (reported in the JSON)")
     p.add_argument("--quiet", action="store_true")
+    add_compensator_args(p)
     add_monitor_args(p)
     p.set_defaults(func=run)
 

@@ -13,7 +13,7 @@ from ..config import ConfigError
 from ..integrators import METHODS
 from ..overrides import apply_overrides
 from ..scenario import at_command_period
-from .common import (add_cycle_arg, add_motion_model_arg, add_scenario_args, check_actuators, is_arm, options_for,
+from .common import (add_compensator_args, add_cycle_arg, add_motion_model_arg, add_scenario_args, check_actuators, is_arm, options_for,
                      positive, scenario_from_args, write_json)
 
 
@@ -35,6 +35,7 @@ def add_parser(sub) -> None:
     p.add_argument("--no-npc", action="store_true", help="switch the passivity controller off")
     p.add_argument("--no-ilc", action="store_true", help="switch learning off (every trial is trial 1)")
     p.add_argument("--integrator", choices=METHODS)
+    add_compensator_args(p)
     p.add_argument("--wn-hz", type=float, default=20.0, help="second-order actuator natural frequency")
     p.add_argument("--zeta", type=float, default=0.7, help="second-order actuator damping ratio")
     p.add_argument("--sweep-delays", help="comma list of tau in ms, each optionally :fQ,cut, e.g. 10,60,60:2")
