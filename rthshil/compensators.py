@@ -46,11 +46,14 @@ class CompensatorSettings:
     kind: Literal["none", "extrapolation", "ats"] = "none"
     delay_s: float = 0.02  # the delay to compensate (extrapolation), or ATS's start (a1)
     order: int = 3  # extrapolation: polynomial order
-    window_s: float = 0.4  # ATS: the identification window
+    window_s: float = 1.0  # ATS: the identification window
     min_motion_m: float = 2e-4  # ATS: no update while the window's motion spans less than this
     a0_range: tuple[float, float] = (0.5, 2.0)  # ATS bounds
     a1_max_s: float = 0.2
     a2_max_s2: float = 0.01
+    # ATS identifies during this many trials and then holds its coefficients, so that ILC beside
+    # it learns against a transfer system that repeats (0: it adapts in every trial)
+    adapt_trials: int = 1
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -68,12 +71,18 @@ class CompensatorSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"compensator.{name} must be zero or more, got {v}")
+        if self.adapt_trials < 0:
+            raise ConfigError(f"compensator.adapt_trials must be zero or more, got {self.adapt_trials}")
         if self.kind == "ats" and self.delay_s > self.a1_max_s:
             raise ConfigError("compensator.delay_s is ATS's starting a1 and must not exceed a1_max_s")
 
 
 class Compensator(Protocol):
-    def reset(self) -> None: ...
+    def reset(self) -> None:
+        """A new trial (an identified model is kept)."""
+
+    def end_trial(self) -> None:
+        """The trial is over."""
 
     def command(self, x_t: float, x_m: float, u_sent: float) -> float:
         """The compensated displacement for target ``x_t``; ``x_m`` is the newest measurement,
@@ -85,6 +94,9 @@ class Compensator(Protocol):
 
 class NoCompensation:
     def reset(self) -> None:
+        pass
+
+    def end_trial(self) -> None:
         pass
 
     def command(self, x_t: float, x_m: float, u_sent: float) -> float:
@@ -126,6 +138,9 @@ class PolynomialExtrapolation:
     def reset(self) -> None:
         self._hist: deque[float] = deque(maxlen=self.order * self.spacing + 1)
 
+    def end_trial(self) -> None:
+        pass
+
     def command(self, x_t: float, x_m: float, u_sent: float) -> float:
         h = self._hist
         h.appendleft(x_t)
@@ -144,19 +159,28 @@ class AdaptiveTimeSeries:
         self.s = settings
         self.T = period_s
         self.q = max(8, round(settings.window_s / period_s))
+        self.a = np.array([1.0, settings.delay_s, 0.0])
+        self.trials = 0
+        self.updates = 0
+        self.skipped = 0
+        self.bounded = 0
         self.reset()
 
+    @property
+    def adapting(self) -> bool:
+        return self.s.adapt_trials == 0 or self.trials < self.s.adapt_trials
+
+    def end_trial(self) -> None:
+        self.trials += 1
+
     def reset(self) -> None:
-        self.a = np.array([1.0, self.s.delay_s, 0.0])
+        """A new trial: the windows empty, the coefficients as identified so far."""
         self._xt: deque[float] = deque(maxlen=3)
         self._xm: deque[float] = deque(maxlen=3)
         self._rows: deque[tuple[np.ndarray, float, float]] = deque()
         self._xtx = np.zeros((3, 3))
         self._xtu = np.zeros(3)
         self._row_prev: np.ndarray | None = None
-        self.updates = 0
-        self.skipped = 0
-        self.bounded = 0
 
     @staticmethod
     def _derivs(h: deque, T: float) -> np.ndarray | None:
@@ -168,7 +192,7 @@ class AdaptiveTimeSeries:
     def command(self, x_t: float, x_m: float, u_sent: float) -> float:
         # 1. identify: the command sent last cycle against the response measured then
         row_prev = self._row_prev
-        if row_prev is not None and math.isfinite(u_sent):
+        if row_prev is not None and math.isfinite(u_sent) and self.adapting:
             self._add(row_prev, u_sent)
         self._xm.appendleft(x_m)
         row = self._derivs(self._xm, self.T)
@@ -216,7 +240,7 @@ class AdaptiveTimeSeries:
     def summary(self) -> dict:
         return {"kind": "ats", "a0": float(self.a[0]), "a1_s": float(self.a[1]), "a2_s2": float(self.a[2]),
                 "updates": self.updates, "skipped_small_motion": self.skipped, "bounded": self.bounded,
-                "window_cycles": self.q}
+                "window_cycles": self.q, "adapted_trials": min(self.trials, self.s.adapt_trials or self.trials)}
 
 
 def make_compensator(settings: CompensatorSettings, period_s: float) -> Compensator:

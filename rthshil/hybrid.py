@@ -35,6 +35,7 @@ import numpy as np
 from .alignment import aligned_error, estimate_measurement_delay
 from .compensators import NoCompensation, make_compensator
 from .ilc import IterativeLearningController
+from .ilcauto import AutoTuner
 from .npc import PassivityController
 from .scenario import Scenario
 from .substructure import make_numerical
@@ -127,6 +128,9 @@ class HybridLoop:
         self.record = self._new_record()
         self._open = False
         self.compensator = make_compensator(scenario.compensator, scenario.solver.command_period_s)
+        s = scenario.ilc
+        self.tuner = (AutoTuner(s.lp, s.q_order, scenario.solver.command_period_s, s.auto_max_cut_hz, s.auto_margin,
+                                s.auto_growth, s.auto_backoff) if s.tuning == "auto" and s.enabled else None)
         self.measurement_delay_s = scenario.ilc.measurement_delay_s if scenario.ilc.align == "fixed" else 0.0
         self._delay_estimates: list[float] = []
 
@@ -234,9 +238,30 @@ class HybridLoop:
         rec = self.record
         self._open = False
         self.trial += 1
+        self._compensator_was_adapting = getattr(self.compensator, "adapting", False) and \
+            self.scenario.compensator.adapt_trials > 0
+        self.compensator.end_trial()
         if self.learnable(rec):
-            self.ilc.update(self.learning_error(rec))
+            e = self.learning_error(rec)
+            if self.tuner is None or self._tune(rec, e):
+                self.ilc.update(e)
         return rec
+
+    def _tune(self, rec: TrialRecord, e: np.ndarray) -> bool:
+        """``ilc.tuning = "auto"``: identify and choose Q after the first trial, roll back a
+        growing error. Returns whether to learn from this trial."""
+        tuner, ilc = self.tuner, self.ilc
+        e_rms = float(np.sqrt(np.mean(e * e)) / np.max(np.abs(rec.z_cycle)))
+        comparable = not self._compensator_was_adapting
+        if comparable and tuner.after_trial(self.trial, e_rms, rec.delta_ilc) == "roll-back":
+            ilc.delta = tuner.best_delta.copy()
+            ilc.set_cut(tuner.fc)
+            return False
+        if tuner.delay_s is None:
+            tuner.choose(self.trial, rec.t_cycle, rec.z_command, rec.z_meas)
+            ilc.set_cut(tuner.fc)
+            ilc.lp = tuner.lp
+        return True
 
     def learning_error(self, rec: TrialRecord) -> np.ndarray:
         """What Eq. 1 learns from: ``e_track``, or with ``ilc.align`` the error re-aligned by

@@ -28,8 +28,11 @@ class IterativeLearningController:
         self.sample_period_s = sample_period_s
         self.delta = np.zeros(samples)
         self.trials_learned = 0
+        self.lp = settings.lp
         self._sos = None
-        if settings.q == "lowpass":
+        if settings.tuning == "auto":  # a low-pass Q whose cut-off the tuner sets (rthshil.ilcauto)
+            self.set_cut(settings.q_cut_hz)
+        elif settings.q == "lowpass":
             nyquist = 0.5 / sample_period_s
             if not 0.0 < settings.q_cut_hz < nyquist:
                 raise ValueError(f"ilc.q_cut_hz must lie in (0, {nyquist:g}) Hz")
@@ -38,6 +41,16 @@ class IterativeLearningController:
             self._sos = signal.butter(settings.q_order, settings.q_cut_hz, fs=1.0 / sample_period_s, output="sos")
         elif not 0.0 < settings.q_scalar <= 1.0:
             raise ValueError("ilc.q_scalar must lie in (0, 1]")
+
+    def set_cut(self, q_cut_hz: float) -> None:
+        """A zero-phase low-pass Q of the settings' order with this cut-off (Hz)."""
+        nyquist = 0.5 / self.sample_period_s
+        if not 0.0 < q_cut_hz < nyquist:
+            raise ValueError(f"a Q cut-off must lie in (0, {nyquist:g}) Hz")
+        from scipy import signal
+
+        self._sos = signal.butter(self.settings.q_order, q_cut_hz, fs=1.0 / self.sample_period_s, output="sos")
+        self.q_cut_hz = q_cut_hz
 
     def robustness_filter(self, x: np.ndarray) -> np.ndarray:
         """Q applied to a whole-trial signal."""
@@ -58,7 +71,7 @@ class IterativeLearningController:
             m = round(self.settings.lead_s / self.sample_period_s)
             if m:  # phase lead: the error m samples later, the last one held
                 e = np.concatenate([e[m:], np.full(min(m, e.size), e[-1])])[: e.size]
-            self.delta = self.robustness_filter(self.settings.lp * e + self.delta)
+            self.delta = self.robustness_filter(self.lp * e + self.delta)
             self.trials_learned += 1
         return self.delta
 

@@ -178,7 +178,8 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
         list(driver.results), driver.last_record, driver.first_record, ref,
         simulated_s=sum(r.simulated_s for r in driver.results),
         wall_s=time.perf_counter() - t_wall, diverged=any(not (r.stable or r.repeated) for r in driver.results),
-        fault=task.fault or server.fault, compensator=driver.loop.compensator.summary())
+        fault=task.fault or server.fault, compensator=driver.loop.compensator.summary(),
+        ilc_decisions=None if driver.loop.tuner is None else list(driver.loop.tuner.decisions))
     return LoopbackResult(campaign, marks.late, marks.p99_us, server_summary, emu_summary, sensor.summary(), cycle_ms)
 
 

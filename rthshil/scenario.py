@@ -193,8 +193,20 @@ class IlcSettings:
     # a phase-lead learning function, L = Lp q^m: the error m = lead_s / T samples later
     # (0: Eq. 1's plain P-type L = Lp)
     lead_s: float = 0.0
+    # "auto" (rthshil.ilcauto): Q's cut-off (and Lp if need be) chosen from the identified
+    # transfer system, and a growing error rolled back with a lower cut-off
+    tuning: Literal["fixed", "auto"] = "fixed"
+    auto_max_cut_hz: float = 8.0
+    auto_margin: float = 0.1
+    auto_growth: float = 1.2
+    auto_backoff: float = 0.7
 
     def __post_init__(self) -> None:
+        if self.tuning not in ("fixed", "auto"):
+            raise ConfigError(f"ilc.tuning must be fixed or auto, got '{self.tuning}'")
+        if not (0.0 < self.auto_margin < 1.0 and self.auto_growth > 1.0 and 0.0 < self.auto_backoff < 1.0
+                and self.auto_max_cut_hz > 0.0):
+            raise ConfigError("ilc.auto_*: margin and backoff in (0, 1), growth above 1, max cut-off positive")
         if self.align not in ("none", "fixed", "estimate"):
             raise ConfigError(f"ilc.align must be none, fixed or estimate, got '{self.align}'")
         if not (math.isfinite(self.lead_s) and 0.0 <= self.lead_s <= 0.5):

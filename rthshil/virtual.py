@@ -90,6 +90,7 @@ class CampaignResult:
     fault: str | None = None
     limit_violations: int = 0
     compensator: dict | None = None  # its summary (identified coefficients, ...)
+    ilc_decisions: list | None = None  # ilc.tuning = "auto": what the tuner did, trial by trial
 
     def fidelity(self) -> dict[str, float]:
         """The final trial against the reference: z'meas vs z_ref, F'ad vs F_ref (RMS)."""
@@ -117,6 +118,7 @@ class CampaignResult:
             "actuator_limit_violations": self.limit_violations,
             "controller": None if self.transfer.controller.ideal else asdict(self.transfer.controller),
             "compensator": self.compensator,
+            "ilc_decisions": self.ilc_decisions,
             "simulated_s": self.simulated_s,
             "wall_s": self.wall_s,
         }
@@ -205,6 +207,7 @@ class VirtualExperiment:
             simulated_s=steps * self.dt, wall_s=time.perf_counter() - t_wall,
             diverged=any(not r.stable for r in driver.results), fault=self.fault,
             limit_violations=self.motion.limit_violations, compensator=self.loop.compensator.summary(),
+            ilc_decisions=None if self.loop.tuner is None else list(self.loop.tuner.decisions),
         )
 
 

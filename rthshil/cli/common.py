@@ -41,6 +41,9 @@ def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
 
 
 def add_compensator_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ilc", choices=("fixed", "auto"),
+                   help="auto: the ILC chooses its Q cut-off from the identified delay and rolls back a "
+                        "growing error (default: the scenario's ilc.tuning)")
     p.add_argument("--compensator", choices=("none", "extrapolation", "ats"),
                    help="delay compensator between the numerical command and zad (default: the scenario's)")
     p.add_argument("--compensator-delay-ms", type=float,
@@ -111,6 +114,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         overrides["npc.enabled"] = False
     if getattr(args, "no_ilc", False):
         overrides["ilc.enabled"] = False
+    if getattr(args, "ilc", None):
+        overrides["ilc.tuning"] = args.ilc
     if getattr(args, "compensator", None):
         overrides["compensator.kind"] = args.compensator
     if getattr(args, "compensator_delay_ms", None) is not None:
