@@ -14,11 +14,11 @@ trial that has made 90 % of the campaign's final reduction), ``npc_max_force_n``
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any, Callable
 
+from .reportfiles import optional_pyplot, write_json_and_markdown
 from .sweep import Grid, Store, _execute, point_key
 
 METHODS: dict[str, dict[str, Any]] = {
@@ -112,16 +112,9 @@ def markdown(result: dict) -> str:
 
 def write_outputs(result: dict, out: str | Path) -> dict:
     out = Path(out)
-    clean = json.loads(json.dumps(result).replace("NaN", "null"))
-    (out / "compare.json").write_text(json.dumps(clean, indent=1) + "\n")
-    (out / "compare.md").write_text(markdown(result))
-    files = {"json": str(out / "compare.json"), "markdown": str(out / "compare.md")}
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    files = write_json_and_markdown(result, markdown(result), out, "compare")
+    plt = optional_pyplot()
+    if plt is None:
         return files
     acts = result["actuators"]
     fig, axes = plt.subplots(2, len(acts), figsize=(4.2 * len(acts), 7), squeeze=False, sharex=True)

@@ -9,12 +9,12 @@ runs with several noise seeds (``transfer.controller.seed``) as points of :mod:`
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from .reportfiles import optional_pyplot, write_json_and_markdown
 from .sweep import Grid, Store, _execute, point_key
 
 SCENARIO = "kist-table2-experiment"
@@ -141,16 +141,9 @@ def markdown(study: dict) -> str:
 def write_outputs(study: dict, out: str | Path) -> dict:
     """``study.json``, ``study.md`` and (with matplotlib) ``convergence.png`` in ``out``."""
     out = Path(out)
-    clean = json.loads(json.dumps(study, default=str).replace("NaN", "null"))
-    (out / "study.json").write_text(json.dumps(clean, indent=1) + "\n")
-    (out / "study.md").write_text(markdown(study))
-    files = {"json": str(out / "study.json"), "markdown": str(out / "study.md")}
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    files = write_json_and_markdown(study, markdown(study), out, "study")
+    plt = optional_pyplot()
+    if plt is None:
         return files
     fig, ax = plt.subplots(figsize=(11, 5.5))
     colours = plt.get_cmap("tab20").colors
