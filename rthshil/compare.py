@@ -24,7 +24,7 @@ from .sweep import Grid, Store, _execute, point_key
 METHODS: dict[str, dict[str, Any]] = {
     "ilc": {"compensator.kind": "none", "ilc.tuning": "fixed"},
     "ilc-auto": {"compensator.kind": "none", "ilc.tuning": "auto"},
-    "extrapolation+ilc": {"compensator.kind": "extrapolation", "ilc.tuning": "fixed"},
+    "extrapolation+ilc": {"compensator.kind": "extrapolation", "compensator.order": 1, "ilc.tuning": "fixed"},
     "ats+ilc": {"compensator.kind": "ats", "ilc.tuning": "fixed"},
     "ats+ilc-auto": {"compensator.kind": "ats", "ilc.tuning": "auto"},
 }

@@ -45,7 +45,9 @@ class CompensatorSettings:
 
     kind: Literal["none", "extrapolation", "ats"] = "none"
     delay_s: float = 0.02  # the delay to compensate (extrapolation), or ATS's start (a1)
-    order: int = 3  # extrapolation: polynomial order
+    # extrapolation: polynomial order. Inside the RTHS loop the higher orders amplify the contact's
+    # kinks (kist-table1, tau = 20 ms, trial 1 without ILC: order 1 1.1e-3, 2 3.7e-3, 3 diverging)
+    order: int = 1
     window_s: float = 1.0  # ATS: the identification window
     min_motion_m: float = 2e-4  # ATS: no update while the window's motion spans less than this
     a0_range: tuple[float, float] = (0.5, 2.0)  # ATS bounds
@@ -128,7 +130,7 @@ class PolynomialExtrapolation:
 
     LAMBDA_MAX = 2.0
 
-    def __init__(self, delay_s: float, period_s: float, order: int = 3):
+    def __init__(self, delay_s: float, period_s: float, order: int = 1):
         self.delay_s, self.order = delay_s, order
         lam = delay_s / period_s
         self.spacing = max(1, math.ceil(lam / self.LAMBDA_MAX))

@@ -32,6 +32,7 @@ def test_extrapolation_predicts_a_cubic_exactly_the_delay_ahead(delay_ms):
     assert out[0] == x(0.0)  # no history yet: the target itself
     assert out[-1] == pytest.approx(x(59 * T + delay_ms * 1e-3), rel=1e-9)
     assert comp.spacing == max(1, int(np.ceil(delay_ms / 4.0 / 2.0)))
+    assert PolynomialExtrapolation(0.02, T).order == 1  # the default (README: the higher orders in the loop)
 
 
 def _closed_loop(comp, plant, n=3000):
