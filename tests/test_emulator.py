@@ -93,10 +93,12 @@ def test_against_an_independent_server_period_and_total_delay():
     # cycle, which then shows in one RIst sample
     assert np.count_nonzero(off > 1e-4) <= summary["counters"]["late"]
     assert np.median(off) < 1e-5
-    # and as a delay estimate: the sub-sample lag that best fits, within 1 ms of 32 ms
+    # and as a delay estimate: the sub-sample lag that best fits, within 1 ms of 32 ms (the median
+    # of the squared misfit: a late reply holds a correction for a cycle, and a loaded machine
+    # makes enough of them to pull a mean)
     t = np.arange(len(cmd)) * 4.0
     lags = np.arange(20.0, 44.0, 0.25)
-    err = [np.mean((np.interp(t[20:] - L, t, cmd) - rist[20:]) ** 2) for L in lags]
+    err = [np.median((np.interp(t[20:] - L, t, cmd) - rist[20:]) ** 2) for L in lags]
     assert abs(lags[int(np.argmin(err))] - 32.0) <= 1.0
 
 
