@@ -6,7 +6,8 @@ compensator), ``ilc-auto`` (``ilc.tuning = "auto"``), ``extrapolation+ilc``, ``a
 ``ats+ilc-auto``. Trial 1 of each is its compensator alone (ILC has learned nothing yet). The
 compensators are told the delay that ``rthshil bench latency`` would measure, 2 tau; nothing
 about the actuator. ``link = "jitter"`` adds the KR C4 model's varying processing delay
-(``processing_jitter_s`` 1 ms, ``processing_walk_s`` 1 ms).
+(``processing_jitter_s`` 1 ms, ``processing_walk_s`` 1 ms); ``link = "loss"`` loses 2 % of the
+datagrams each way (``datagram_loss``), as the emulator's ``--loss`` does on UDP.
 
 Figures per row: ``e_rms_rel_first`` (trial 1), ``e_rms_rel_last``, ``trials_to_90`` (the first
 trial that has made 90 % of the campaign's final reduction), ``npc_max_force_n``, ``diverged``.
@@ -31,6 +32,7 @@ METHODS: dict[str, dict[str, Any]] = {
 LINKS: dict[str, dict[str, Any]] = {
     "ideal": {},
     "jitter": {"transfer.controller.processing_jitter_s": 0.001, "transfer.controller.processing_walk_s": 0.001},
+    "loss": {"transfer.controller.datagram_loss": 0.02},
 }
 DELAYS_MS = (10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
 ACTUATORS = ("second-order", "stewart", "kr16")

@@ -24,6 +24,10 @@ plant (``[transfer.controller]`` in a scenario), all off by default (an ideal co
   PC assumes; the robot reports its own (uncorrected) pose, so only the specimen sees it;
 * ``gravity_compensation``: the share of the arm's gravity torque that the ``pd`` joint loops
   compensate (payload data of the tool not entered exactly; 1 = exact);
+* ``datagram_loss``: the probability that an RSI datagram is lost, each direction. A lost
+  datagram to the PC is a cycle the PC does not run (the next one integrates the missed steps);
+  a lost reply leaves the robot holding its last correction. (In the loopback it is the
+  emulator's own ``loss`` on the UDP link.)
 * ``seed``: of every random number above, so that a run repeats exactly.
 """
 
@@ -51,6 +55,7 @@ class ControllerImperfections:
     sensor_noise_n: float = 0.0
     start_pose_error_m: float = 0.0
     gravity_compensation: float = 1.0
+    datagram_loss: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -70,6 +75,8 @@ class ControllerImperfections:
         if not (math.isfinite(self.gravity_compensation) and 0.0 <= self.gravity_compensation <= 1.5):
             raise ConfigError(f"transfer.controller.gravity_compensation must lie in [0, 1.5], got "
                               f"{self.gravity_compensation}")
+        if not (math.isfinite(self.datagram_loss) and 0.0 <= self.datagram_loss <= 0.5):
+            raise ConfigError(f"transfer.controller.datagram_loss is a probability in [0, 0.5], got {self.datagram_loss}")
         if self.seed < 0:
             raise ConfigError(f"transfer.controller.seed must be zero or more, got {self.seed}")
 

@@ -131,7 +131,8 @@ async def run_loopback(scenario: Scenario, actuator: str = "kr16", delay_ms: flo
     emu = Emulator(eth, EmulatorSettings(server=("127.0.0.1", 0), actuator=actuator,
                                          actuator_options=actuator_options or {}, pre_delay_ms=delay_ms,
                                          post_delay_ms=post_ms, timeout=timeout, cycle_ms=cycle_ms,
-                                         controller=controller, seed=controller.seed + 1),
+                                         controller=controller, seed=controller.seed + 1,
+                                         loss=controller.datagram_loss),
                    scenario, status_stream=None)
     sim = SimulatedSensor(dev_bus, wrench=emu.wrench)
     sim.start()

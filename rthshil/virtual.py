@@ -91,6 +91,7 @@ class CampaignResult:
     limit_violations: int = 0
     compensator: dict | None = None  # its summary (identified coefficients, ...)
     ilc_decisions: list | None = None  # ilc.tuning = "auto": what the tuner did, trial by trial
+    datagrams_lost: dict | None = None  # virtual: transfer.controller.datagram_loss's count
 
     def fidelity(self) -> dict[str, float]:
         """The final trial against the reference: z'meas vs z_ref, F'ad vs F_ref (RMS)."""
@@ -119,6 +120,7 @@ class CampaignResult:
             "controller": None if self.transfer.controller.ideal else asdict(self.transfer.controller),
             "compensator": self.compensator,
             "ilc_decisions": self.ilc_decisions,
+            "datagrams_lost": self.datagrams_lost,
             "simulated_s": self.simulated_s,
             "wall_s": self.wall_s,
         }
@@ -153,7 +155,10 @@ class VirtualExperiment:
                                      scenario.solver.command_period_s)
         self.plant = Plant(self.motion, transfer.pre_delay_s, transfer.post_delay_s, plant_dt, Specimen(scenario),
                            controller=c)
-        self.sensor = ForceSampling(c, self.dt, np.random.default_rng(np.random.SeedSequence(c.seed).spawn(2)[1]))
+        seeds = np.random.SeedSequence(c.seed).spawn(3)
+        self.sensor = ForceSampling(c, self.dt, np.random.default_rng(seeds[1]))
+        self._loss_rng = np.random.default_rng(seeds[2])
+        self.lost = {"to_pc": 0, "to_robot": 0}  # datagrams lost (transfer.controller.datagram_loss)
         self.divergence_limit = divergence_limit_m
         self.driver: TrialDriver | None = None
         self.fault: str | None = None
@@ -167,6 +172,8 @@ class VirtualExperiment:
         sensor = self.sensor
         sensor.reset(spec.force, self.scenario.trial_steps)
         sample = sensor.sample if (sensor.w or sensor.sigma) else None
+        loss, rng = self.transfer.controller.datagram_loss, self._loss_rng
+        pending: list[float] = []  # the force samples of cycles whose datagram was lost
         zad = driver.cycle(plant.measured(0.0)[0], ())
         plant.command(0.0, (zad,))
         while driver.phase == "trial":
@@ -180,7 +187,19 @@ class VirtualExperiment:
                 driver.abort_trial(self.fault)
                 break
             t = plant.t
-            zad = driver.cycle(plant.measured(t)[0], forces)
+            if loss:
+                pending.extend(forces)
+                if rng.random() < loss:  # the robot's datagram is lost: no cycle on the PC, the robot holds
+                    self.lost["to_pc"] += 1
+                    plant.command(t, (zad,))
+                    continue
+                new, pending = driver.cycle(plant.measured(t)[0], pending), []
+                if rng.random() < loss:  # the reply is lost: the robot holds its last correction
+                    self.lost["to_robot"] += 1
+                else:
+                    zad = new
+            else:
+                zad = driver.cycle(plant.measured(t)[0], forces)
             plant.command(t, (zad,))
         assert driver.last_record is not None
         return driver.last_record
@@ -207,6 +226,7 @@ class VirtualExperiment:
             simulated_s=steps * self.dt, wall_s=time.perf_counter() - t_wall,
             diverged=any(not r.stable for r in driver.results), fault=self.fault,
             limit_violations=self.motion.limit_violations, compensator=self.loop.compensator.summary(),
+            datagrams_lost=dict(self.lost),
             ilc_decisions=None if self.loop.tuner is None else list(self.loop.tuner.decisions),
         )
 

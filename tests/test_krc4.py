@@ -73,6 +73,7 @@ def test_force_samples_are_as_old_as_the_phase_and_as_noisy_as_the_sensor():
     ("clock_drift_ppm", 5000.0, "1000"),
     ("start_pose_error_m", 0.05, "wrong set-up"),
     ("gravity_compensation", -0.1, r"\[0, 1.5\]"),
+    ("datagram_loss", 0.9, "probability"),
 ])
 def test_an_implausible_imperfection_is_refused_when_loaded(key, value, message):
     sc = load_scenario("kist-table2-experiment")
@@ -132,3 +133,17 @@ def test_the_emulators_cell_runs_the_same_imperfect_plant():
     assert cell.horizon() == -math.inf
     cell.push_correction(0.0, (0.0, 0.0, 0.0))
     assert cell.horizon() == pytest.approx(0.016 - 0.004)  # runs ahead only as far as the shortest delay
+
+
+def test_lost_datagrams_skip_a_pc_cycle_or_leave_the_robot_holding():
+    sc = load_scenario("kist-table1")
+    lossy = apply_overrides(sc, {"transfer.controller.datagram_loss": 0.05, "transfer.controller.seed": 4})
+    exp = VirtualExperiment(lossy, TransferSettings.of(lossy))
+    r = exp.run(2)
+    lost = r.as_dict()["datagrams_lost"]
+    # about 5 % of 2 x 1000 cycles each way, and every trial still complete and learned from
+    assert 50 <= lost["to_pc"] <= 150 and 50 <= lost["to_robot"] <= 150
+    assert all(t.completed and t.learned for t in r.trials)
+    clean = VirtualExperiment(sc, TransferSettings.of(sc)).run(2)
+    assert clean.as_dict()["datagrams_lost"] == {"to_pc": 0, "to_robot": 0}
+    assert r.trials[0].e_rms_rel != clean.trials[0].e_rms_rel

@@ -21,7 +21,8 @@ def add_parser(sub) -> None:
                                      "ats+ilc-auto)")
     p.add_argument("--actuators", default="second-order,stewart,kr16")
     p.add_argument("--delays-ms", default="10,20,30,40,50,60,70,80,90,100", help="tau, each side")
-    p.add_argument("--links", default="ideal,jitter", help="ideal and/or jitter (the KR C4 model's varying delay)")
+    p.add_argument("--links", default="ideal,jitter,loss",
+                   help="ideal, jitter (the KR C4 model's varying delay) and/or loss (2 % of the datagrams each way)")
     p.add_argument("--workers", type=int, default=0)
     p.add_argument("--out", default="compare", help="output folder; a second run resumes it")
     p.add_argument("--json", help="the table's JSON also here ('-' for stdout)")
