@@ -125,6 +125,51 @@ def run_study(out: str | Path, trials: int = 25, seeds: int = 3, workers: int = 
     return {"study": "kuka-experiment", "scenario": SCENARIO, "trials": trials, "seeds": seeds, "rows": rows}
 
 
+def _highpass_rms_mm(t, x, start_s: float, end_s: float, cut_hz: float = 5.0) -> float:
+    """RMS (mm) of ``x``'s content above ``cut_hz`` (2nd-order Butterworth, zero-phase) in a window."""
+    import numpy as np
+    from scipy import signal
+
+    fs = 1.0 / float(t[1] - t[0])
+    y = signal.sosfiltfilt(signal.butter(2, cut_hz, "highpass", fs=fs, output="sos"), x)
+    m = (t >= start_s) & (t < end_s)
+    return float(np.sqrt(np.mean(y[m] ** 2)) * 1e3)
+
+
+def symptoms(trials: int = 25, changes: dict[str, Any] | None = None) -> dict:
+    """What the paper saw, measured on the baseline (Figs. 8-9): the ringing of z'meas in the
+    contact window [1.2 s, 2 s] and outside it against the reference's, the error moving down and
+    up, the contact-onset error, and the run without NPC."""
+    from .overrides import apply_overrides
+    from .refcache import cached_reference
+    from .scenario import load_scenario
+    from .virtual import TransferSettings, VirtualExperiment
+
+    sc = load_scenario(SCENARIO)
+    sc = apply_overrides(sc, changes) if changes else sc
+    ref = cached_reference(sc)
+    out: dict[str, Any] = {}
+    for name, over, n in (("baseline", {}, trials), ("no_npc", {"npc.enabled": False}, 3)):
+        s = apply_overrides(sc, over) if over else sc
+        r = VirtualExperiment(s, TransferSettings.of(s)).run(n, ref)
+        rec = r.last
+        t, every = rec.t_cycle, rec.every
+        zr = ref.z[:: every][: len(t)]
+        windows = {"before_1.2_s": (0.0, 1.2), "contact_1.2_to_2_s": (1.2, 2.0), "after_2_s": (2.0, 4.0)}
+        d = r.as_dict()
+        out[name] = {
+            "trials": n,
+            "zmeas_ringing_mm": {k: _highpass_rms_mm(t, rec.z_meas, *w) for k, w in windows.items()},
+            "reference_ringing_mm": {k: _highpass_rms_mm(t, zr, *w) for k, w in windows.items()},
+            "e_rms_moving_down_mm": rec.e_rms_by_direction()[0] * 1e3,
+            "e_rms_moving_up_mm": rec.e_rms_by_direction()[1] * 1e3,
+            "e_max_mm": rec.e_max() * 1e3,
+            "e_rms_rel_last": d["trials"][-1]["e_rms_rel"],
+            "contact_onset_error_ms": d["trials"][-1].get("contact_onset_error_ms"),
+        }
+    return out
+
+
 def markdown(study: dict) -> str:
     """The rows as a Markdown table."""
     lines = [f"Study `kuka-experiment` on `{study['scenario']}`: {study['trials']} trials, {study['seeds']} seeds "

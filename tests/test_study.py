@@ -72,3 +72,16 @@ def test_the_loopback_runs_the_experiment_scenario_on_its_transfer_system(tmp_pa
     assert (d["actuator"], d["pre_delay_ms"], d["post_delay_ms"]) == ("kr16", 16.0, 16.0)
     assert d["controller"]["start_pose_error_m"] == 0.001 and d["controller"]["clock_drift_ppm"] == 50.0
     assert d["emulator"]["actuator"] == "kr16" and len(d["trials"]) >= 1
+
+
+def test_the_symptoms_are_measured_on_the_baseline():
+    from rthshil.study import symptoms
+
+    s = symptoms(trials=1)
+    base, no_npc = s["baseline"], s["no_npc"]
+    # z'meas rings in the contact window far more than the reference does, and more there than before it
+    assert base["zmeas_ringing_mm"]["contact_1.2_to_2_s"] > 5 * base["reference_ringing_mm"]["contact_1.2_to_2_s"]
+    assert base["zmeas_ringing_mm"]["contact_1.2_to_2_s"] > 10 * base["zmeas_ringing_mm"]["before_1.2_s"]
+    assert base["e_rms_moving_up_mm"] > base["e_rms_moving_down_mm"]
+    assert no_npc["e_max_mm"] > 10 * base["e_max_mm"]
+    assert base["contact_onset_error_ms"] > 20.0  # late: the 1 mm start-pose error

@@ -49,6 +49,10 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     study = run_study(out, args.trials, args.seeds, args.workers, configs, None if args.quiet else progress)
+    if not args.only or "baseline" in args.only.split(","):
+        from ..study import symptoms
+
+        study["symptoms"] = symptoms(args.trials)  # what the paper saw, measured on the baseline
     if args.loopback_trials:
         study["loopback"] = _loopback(configs, args.loopback_trials, out, args.quiet)
     study["files"] = write_outputs(study, out)
