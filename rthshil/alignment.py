@@ -81,16 +81,25 @@ def estimate_measurement_delay(t_step: np.ndarray, force: np.ndarray, t_cycle: n
     ok = np.isfinite(f)
     dev = np.abs(np.where(ok, f, static_force_n) - static_force_n)
     contact = ok & (dev > CONTACT_SHARE * dev.max()) & (dev > ONSET_FRACTION * abs(static_force_n))
-    t_last = float(t_cycle[-1])
-    best, best_res = None, np.inf
-    for lag in np.arange(0, round(max_lag_s / dt) + 1) * dt:
-        sel = contact & (t_step + lag <= t_last)
-        if sel.sum() < min_samples:
-            break
-        x = delayed(t_cycle, z_meas, t_step[sel] + lag)
-        a = np.column_stack([np.ones_like(x), x])
-        coef, *_ = np.linalg.lstsq(a, f[sel], rcond=None)
-        res = float(np.mean((f[sel] - a @ coef) ** 2))
-        if res < best_res:
-            best, best_res = float(lag), res
-    return best
+    lags = np.arange(0, round(max_lag_s / dt) + 1) * dt
+    # one window for every lag (the contact samples that every lag can still see), and the
+    # affine fit of each lag in closed form: residual = var(f) - cov(x, f)^2 / var(x)
+    sel = contact & (t_step + lags[-1] <= float(t_cycle[-1]))
+    if sel.sum() < min_samples:
+        return None
+    ts, fc = t_step[sel], f[sel] - f[sel].mean()
+
+    def residuals(candidates: np.ndarray) -> np.ndarray:
+        x = np.interp(ts[None, :] + candidates[:, None], t_cycle, z_meas)  # (lags, samples)
+        xc = x - x.mean(axis=1, keepdims=True)
+        var_x = np.einsum("ij,ij->i", xc, xc)
+        cov = xc @ fc
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(var_x > 0, fc @ fc - cov * cov / var_x, np.inf)
+
+    # coarse (every 4th lag), then every lag around the coarse best: the cost stays within the
+    # end of a trial's budget on the server (a few ms)
+    coarse = lags[::4]
+    best = coarse[int(np.argmin(residuals(coarse)))]
+    fine = lags[np.abs(lags - best) <= 4 * dt + 1e-12]
+    return float(fine[int(np.argmin(residuals(fine)))])

@@ -36,20 +36,25 @@ def estimate_delay(t: np.ndarray, command: np.ndarray, measured: np.ndarray, dt:
     t = np.asarray(t, dtype=float)
     u = np.asarray(command, dtype=float) - command[0]
     y = np.asarray(measured, dtype=float) - measured[0]
-    best = (0.0, 1.0, math.inf)
-    for lag in np.arange(0.0, max_lag_s + 1e-12, dt):
-        sel = t >= t[0] + lag
-        if sel.sum() < 10:
-            break
-        x = np.interp(t[sel] - lag, t, u)
-        xx = float(x @ x)
-        if xx <= 0.0:
-            continue
-        g = float(x @ y[sel]) / xx
-        res = float(np.mean((y[sel] - g * x) ** 2))
-        if res < best[2]:
-            best = (float(lag), g, res)
-    return best[0], best[1]
+    lags = np.arange(0.0, max_lag_s + 1e-12, dt)
+    sel = t >= t[0] + lags[-1]  # one window that every lag can see
+    if sel.sum() < 10:
+        return 0.0, 1.0
+    ts, ys = t[sel], y[sel]
+
+    def fit(candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        x = np.interp(ts[None, :] - candidates[:, None], t, u)  # (lags, samples)
+        xx = np.einsum("ij,ij->i", x, x)
+        xy = x @ ys
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(xx > 0, ys @ ys - xy * xy / xx, np.inf), xy, xx  # with the best gain
+
+    coarse = lags[::4]  # then every lag around the coarse best: a few ms at the end of a trial
+    best = coarse[int(np.argmin(fit(coarse)[0]))]
+    fine = lags[np.abs(lags - best) <= 4 * dt + 1e-12]
+    res, xy, xx = fit(fine)
+    i = int(np.argmin(res))
+    return float(fine[i]), float(xy[i] / xx[i]) if xx[i] > 0 else 1.0
 
 
 def criterion(fc: float, order: int, lp: float, gain: float, tau: float, f: np.ndarray,
@@ -58,6 +63,13 @@ def criterion(fc: float, order: int, lp: float, gain: float, tau: float, f: np.n
     q = 1.0 / (1.0 + (f / fc) ** (2 * order))
     p = gain * np.exp(-2j * np.pi * f * (tau - lead))
     return float(np.max(np.abs(q * (1.0 - lp * p))))
+
+
+def criteria(cuts: np.ndarray, order: int, lp: float, gain: float, tau: float, f: np.ndarray) -> np.ndarray:
+    """:func:`criterion` for each cut-off in ``cuts`` at once."""
+    q = 1.0 / (1.0 + (f[None, :] / cuts[:, None]) ** (2 * order))
+    bracket = np.abs(1.0 - lp * gain * np.exp(-2j * np.pi * f * tau))
+    return np.max(q * bracket[None, :], axis=1)
 
 
 class AutoTuner:
@@ -89,14 +101,14 @@ class AutoTuner:
         nyquist = 0.5 / self.period
         f = np.linspace(0.01, nyquist, 2000)
         limit = 1.0 - self.margin
+        cuts = np.arange(0.25, min(self.max_cut, nyquist * 0.9) + 1e-9, 0.25)
         while True:
-            ok = [fc for fc in np.arange(0.25, min(self.max_cut, nyquist * 0.9) + 1e-9, 0.25)
-                  if criterion(fc, self.order, self.lp, self.gain, self.delay_s, f) <= limit]
-            if ok or self.lp < 1e-3:
+            ok = cuts[criteria(cuts, self.order, self.lp, self.gain, self.delay_s, f) <= limit]
+            if ok.size or self.lp < 1e-3:
                 break
             self.lp *= 0.5
         cap = self.fc  # after a roll-back, never above the cut-off that failed
-        self.fc = float(max(ok)) if ok else 0.25
+        self.fc = float(ok.max()) if ok.size else 0.25
         if cap is not None:
             self.fc = min(self.fc, cap)
         self._note(trial, "identified", gain=self.gain,
