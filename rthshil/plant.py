@@ -205,7 +205,9 @@ class Plant:
     ``t`` is the plant's own time (s, from its reset). A command pushed at ``t_c`` reaches the
     motion ``pre_delay_s`` later, linearly interpolated between commands; the positions pass
     the post-delay on their way to :meth:`measured`. Before any command the motion holds its
-    start. ``specimen`` may be None (a robot with nothing attached).
+    start. ``specimen`` may be None (a robot with nothing attached). ``controller``: the KR C4's
+    imperfections (:mod:`rthshil.krc4`) that act here, a pre-processing delay that varies per
+    command and a start-pose error the specimen sees but the reported positions do not.
     """
 
     def __init__(self, motion: Motion, pre_delay_s: float, post_delay_s: float, dt: float,
