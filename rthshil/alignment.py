@@ -29,6 +29,16 @@ from __future__ import annotations
 
 import numpy as np
 
+def best_lag(lags: np.ndarray, residuals, coarse_every: int = 4) -> int:
+    """The index in ``lags`` (equally spaced) with the least ``residuals(candidates)``: every
+    ``coarse_every``-th lag first, then every lag within that spacing of the coarse best. The
+    fits are done for a handful of lags, not all of them: a few ms at the end of a trial."""
+    coarse = np.arange(0, len(lags), coarse_every)
+    c = coarse[int(np.argmin(residuals(lags[coarse])))]
+    fine = np.arange(max(0, c - coarse_every), min(len(lags), c + coarse_every + 1))
+    return int(fine[int(np.argmin(residuals(lags[fine])))])
+
+
 ONSET_FRACTION = 0.25
 ONSET_HOLD_S = 0.02
 # the samples the delay is estimated on: the force off its static value by this share of its
@@ -97,9 +107,4 @@ def estimate_measurement_delay(t_step: np.ndarray, force: np.ndarray, t_cycle: n
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(var_x > 0, fc @ fc - cov * cov / var_x, np.inf)
 
-    # coarse (every 4th lag), then every lag around the coarse best: the cost stays within the
-    # end of a trial's budget on the server (a few ms)
-    coarse = lags[::4]
-    best = coarse[int(np.argmin(residuals(coarse)))]
-    fine = lags[np.abs(lags - best) <= 4 * dt + 1e-12]
-    return float(fine[int(np.argmin(residuals(fine)))])
+    return float(lags[best_lag(lags, residuals)])

@@ -86,6 +86,12 @@ class Compensator(Protocol):
     def end_trial(self) -> None:
         """The trial is over."""
 
+    @property
+    def settling(self) -> bool:
+        """It is identifying now and will hold what it found later: the transfer system it makes
+        will change (an ILC beside it does not compare such trials with later ones)."""
+        ...
+
     def command(self, x_t: float, x_m: float, u_sent: float) -> float:
         """The compensated displacement for target ``x_t``; ``x_m`` is the newest measurement,
         ``u_sent`` the command sent last cycle (after any bound), all relative to the start (m)."""
@@ -95,6 +101,8 @@ class Compensator(Protocol):
 
 
 class NoCompensation:
+    settling = False
+
     def reset(self) -> None:
         pass
 
@@ -129,6 +137,7 @@ class PolynomialExtrapolation:
     extrapolated a few integration steps; spacing the nodes keeps their method in that regime."""
 
     LAMBDA_MAX = 2.0
+    settling = False
 
     def __init__(self, delay_s: float, period_s: float, order: int = 1):
         self.delay_s, self.order = delay_s, order
@@ -171,6 +180,10 @@ class AdaptiveTimeSeries:
     @property
     def adapting(self) -> bool:
         return self.s.adapt_trials == 0 or self.trials < self.s.adapt_trials
+
+    @property
+    def settling(self) -> bool:
+        return 0 < self.s.adapt_trials and self.trials < self.s.adapt_trials
 
     def end_trial(self) -> None:
         self.trials += 1

@@ -238,8 +238,7 @@ class HybridLoop:
         rec = self.record
         self._open = False
         self.trial += 1
-        self._compensator_was_adapting = getattr(self.compensator, "adapting", False) and \
-            self.scenario.compensator.adapt_trials > 0
+        self._compensator_was_settling = self.compensator.settling
         self.compensator.end_trial()
         if self.learnable(rec):
             e = self.learning_error(rec)
@@ -252,7 +251,7 @@ class HybridLoop:
         growing error. Returns whether to learn from this trial."""
         tuner, ilc = self.tuner, self.ilc
         e_rms = float(np.sqrt(np.mean(e * e)) / np.max(np.abs(rec.z_cycle)))
-        comparable = not self._compensator_was_adapting
+        comparable = not self._compensator_was_settling
         if comparable and tuner.after_trial(self.trial, e_rms, rec.delta_ilc) == "roll-back":
             ilc.delta = tuner.best_delta.copy()
             ilc.set_cut(tuner.fc)

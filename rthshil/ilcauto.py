@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from .alignment import best_lag
+
 
 def estimate_delay(t: np.ndarray, command: np.ndarray, measured: np.ndarray, dt: float = 0.001,
                    max_lag_s: float = 0.3) -> tuple[float, float]:
@@ -49,27 +51,22 @@ def estimate_delay(t: np.ndarray, command: np.ndarray, measured: np.ndarray, dt:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(xx > 0, ys @ ys - xy * xy / xx, np.inf), xy, xx  # with the best gain
 
-    coarse = lags[::4]  # then every lag around the coarse best: a few ms at the end of a trial
-    best = coarse[int(np.argmin(fit(coarse)[0]))]
-    fine = lags[np.abs(lags - best) <= 4 * dt + 1e-12]
-    res, xy, xx = fit(fine)
-    i = int(np.argmin(res))
-    return float(fine[i]), float(xy[i] / xx[i]) if xx[i] > 0 else 1.0
-
-
-def criterion(fc: float, order: int, lp: float, gain: float, tau: float, f: np.ndarray,
-              lead: float = 0.0) -> float:
-    """``max_f |Q(f) (1 - Lp P(f) e^{i 2 pi f lead})|`` for the zero-phase Butterworth Q."""
-    q = 1.0 / (1.0 + (f / fc) ** (2 * order))
-    p = gain * np.exp(-2j * np.pi * f * (tau - lead))
-    return float(np.max(np.abs(q * (1.0 - lp * p))))
+    lag = lags[best_lag(lags, lambda c: fit(c)[0])]
+    _, xy, xx = fit(np.array([lag]))
+    return float(lag), float(xy[0] / xx[0]) if xx[0] > 0 else 1.0
 
 
 def criteria(cuts: np.ndarray, order: int, lp: float, gain: float, tau: float, f: np.ndarray) -> np.ndarray:
-    """:func:`criterion` for each cut-off in ``cuts`` at once."""
+    """``max_f |Q(f) (1 - Lp G e^{-i 2 pi f tau})|`` for the zero-phase Butterworth Q of each
+    cut-off in ``cuts``."""
     q = 1.0 / (1.0 + (f[None, :] / cuts[:, None]) ** (2 * order))
     bracket = np.abs(1.0 - lp * gain * np.exp(-2j * np.pi * f * tau))
     return np.max(q * bracket[None, :], axis=1)
+
+
+def criterion(fc: float, order: int, lp: float, gain: float, tau: float, f: np.ndarray) -> float:
+    """:func:`criteria` for one cut-off."""
+    return float(criteria(np.array([fc]), order, lp, gain, tau, f)[0])
 
 
 class AutoTuner:

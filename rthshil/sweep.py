@@ -141,7 +141,8 @@ def run_point(scenario: str, trials: int, point: dict[str, Any]) -> dict[str, An
         # the error ILC learns on: e_track, or with delay-aware ILC the error at the robot itself
         curve = [t.e_rms_rel if t.e_rms_rel_aligned is None else t.e_rms_rel_aligned for t in result.trials]
         first, last = curve[0], curve[-1]
-        onset = result.as_dict()["trials"][-1].get("contact_onset_error_ms")
+        ref_onset, last_onset = result.reference_contact_onset_s(), result.trials[-1].contact_onset_s
+        onset = None if ref_onset is None or last_onset is None else (last_onset - ref_onset) * 1e3
         figures = {"e_rms_rel_first": first, "e_rms_rel_last": last,
                    "ratio": first / last if last > 0 else math.nan,
                    "npc_max_force_n": max(t.npc_max_force_n for t in result.trials),
