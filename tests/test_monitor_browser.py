@@ -111,12 +111,19 @@ def test_the_replay_page_moves_its_charts_with_the_slider(browser, tmp_path, tab
                                "document.querySelectorAll('#trial-table tbody tr').length === 3", timeout=60_000)
         shown = page.eval_on_selector_all("#trial-table tbody tr", "rs => rs.map(r => Number(r.dataset.eRmsRel))")
         assert shown == pytest.approx([r.e_rms_rel for r in results], rel=1e-6)
-        first = page.evaluate("() => window.rthshilMonitor.charts.z.data[0][0]")
+        # the page opens on the record's last 10 s, the slider at the end
+        t_min = float(page.eval_on_selector("#slider", "e => e.min"))
         t_max = float(page.eval_on_selector("#slider", "e => e.max"))
-        page.eval_on_selector("#slider", f"e => {{ e.value = '{t_max}'; e.dispatchEvent(new Event('input')); }}")
-        page.wait_for_function(f"() => window.rthshilMonitor.charts.z.data[0][0] > {first + 1.0}", timeout=30_000)
+        assert float(page.eval_on_selector("#slider", "e => e.value")) == pytest.approx(t_max)
+        page.wait_for_function(f"() => {{ const t = window.rthshilMonitor.charts.z.data[0]; "
+                               f"return t.length > 0 && Math.abs(t[t.length - 1] - {t_max}) < 0.01; }}", timeout=30_000)
+        first = page.evaluate("() => window.rthshilMonitor.charts.z.data[0][0]")
+        # moved to the start: the charts show [t_min, t_min + 10 s]
+        target = t_min + 10.0
+        page.eval_on_selector("#slider", f"e => {{ e.value = '{target}'; e.dispatchEvent(new Event('input')); }}")
+        page.wait_for_function(f"() => window.rthshilMonitor.charts.z.data[0][0] < {first - 1.0}", timeout=30_000)
         last = page.evaluate("() => { const t = window.rthshilMonitor.charts.z.data[0]; return t[t.length - 1]; }")
-        assert last == pytest.approx(t_max, abs=0.01)
+        assert last == pytest.approx(target, abs=0.01)
         # the reference is drawn in the replay too (--scenario)
         assert page.evaluate("() => window.rthshilMonitor.charts.z.data[1].some(v => v !== null)")
         assert not errors, errors

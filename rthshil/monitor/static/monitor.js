@@ -214,26 +214,33 @@
   }
 
   // -- replay ------------------------------------------------------------------------------------
+  // The snapshot's rows are the record's last WINDOW_S seconds, so the slider starts at the end;
+  // each move asks for its window, and only the answer to the latest request is drawn (answers
+  // can arrive out of order).
+  let windowRequest = 0;
   function setupReplay(r) {
     $("replay").hidden = false;
     const sl = $("slider");
-    sl.min = String(r.t_min); sl.max = String(r.t_max); sl.value = String(Math.min(r.t_max, r.t_min + WINDOW_S));
+    sl.min = String(r.t_min); sl.max = String(r.t_max); sl.value = String(r.t_max);
     $("slider-t").textContent = Number(sl.value).toFixed(2);
+    $("slider-t").dataset.loaded = String(r.t_max);
     let pending = null;
     sl.oninput = () => {
       $("slider-t").textContent = Number(sl.value).toFixed(2);
       clearTimeout(pending);
       pending = setTimeout(() => loadWindow(Number(sl.value)), 60);
     };
-    loadWindow(Number(sl.value));
   }
   async function loadWindow(t) {
+    const mine = ++windowRequest;
     const resp = await fetch("/api/window?t=" + encodeURIComponent(t) + "&span=" + WINDOW_S);
-    if (!resp.ok) return;
+    if (!resp.ok || mine !== windowRequest) return;
     const doc = await resp.json();
+    if (mine !== windowRequest) return;
     S.cols = emptyCols();
     appendRows(doc.cols);
     S.windowRows = doc.total;
+    $("slider-t").dataset.loaded = String(t);
     touch("rows");
   }
 
