@@ -85,7 +85,7 @@ class BaseMotion:
 def base_motion(scenario: Scenario, model: LinearModel | None = None) -> BaseMotion:
     """The scenario's base motion; ``zex0`` puts the interface at ``z0`` in static equilibrium."""
     model = model or numerical_substructure(scenario)
-    zex0 = model.base_height_for(scenario.z0, scenario.static_interface_force_n)
+    zex0 = float(model.base_height_for(scenario.z0, scenario.static_interface_force_n))
     ex = scenario.excitation
     return BaseMotion(zex0, ex.amplitude_m, ex.frequency_hz)
 

@@ -161,11 +161,13 @@ class SecondOrderActuator(InterfaceMotion):
         bp = np.array([[0.0], [wn * wn]])
         bh = np.array([[0.0], [2.0 * ze * wn * velocity_feedforward]])
         st = LinearStepper(a, bp, bh, dt, "exact")
-        (p00, p01), (p10, p11) = st.phi
+        # plain floats: numpy scalars here would make every step of the chain (actuator,
+        # specimen, NPC, numerical model) do numpy-scalar arithmetic, same bits but slower
+        (p00, p01), (p10, p11) = st.phi.tolist()
         self._phi = (p00, p01, p10, p11)
-        self._g0 = (st.g[0][0, 0], st.g[0][1, 0])
-        self._g1 = (st.g[1][0, 0], st.g[1][1, 0])
-        self._gv = (st.h_held[0, 0], st.h_held[1, 0])
+        self._g0 = tuple(st.g[0][:, 0].tolist())
+        self._g1 = tuple(st.g[1][:, 0].tolist())
+        self._gv = tuple(st.h_held[:, 0].tolist())
         self.reset(0.0)
 
     def reset(self, z0: float) -> None:
