@@ -103,6 +103,15 @@ def solve_pose(model: pin.Model, data: pin.Data, fid: int, q: np.ndarray, target
     return q, err
 
 
+def _within(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Every element of ``x`` in [lo, hi] (False for NaN): in floats, a sixth of numpy's
+    ``.all()`` on six elements."""
+    for v, a, b in zip(x.tolist(), lo.tolist(), hi.tolist()):
+        if not a <= v <= b:
+            return False
+    return True
+
+
 def start_pose(name: str) -> np.ndarray:
     """Joint angles (rad) of the arm's documented start pose."""
     spec = ARMS[name]
@@ -139,6 +148,8 @@ class ArmActuator(InterfaceMotion):
         self._jinv = np.eye(6)
         self.q_lo, self.q_hi = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
         self.qd_max = self.model.velocityLimit.copy()
+        self._qd_lo = -self.qd_max
+        self._x = np.zeros((5, 6))  # the independent model's step input, reused
         self.wn = 2.0 * math.pi * natural_frequency_hz
         self.zeta = damping_ratio
         self.kp, self.kd = kp, kd
@@ -188,16 +199,16 @@ class ArmActuator(InterfaceMotion):
         e = self._err
         for i in range(8):
             jac = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
-            pose = d.oMf[fid]
+            pose = d.oMf[fid]  # a copy each time it is read: read it once
             e[:3] = target_p - pose.translation
-            e[3:] = pin.log3(self._r_start @ pose.rotation.T)
-            size = abs(e[0]) + abs(e[1]) + abs(e[2]) + abs(e[3]) + abs(e[4]) + abs(e[5])
+            e[3:] = pin.log3(self._r_start.dot(pose.rotation.T))
             if self._ik_age >= 4 or i > 0:
                 self._jinv = np.linalg.inv(jac)
                 self._ik_age = 0
             self._ik_age += 1
             q = q + self._jinv @ e
-            if size < 1e-4:
+            e0, e1, e2, e3, e4, e5 = e.tolist()
+            if abs(e0) + abs(e1) + abs(e2) + abs(e3) + abs(e4) + abs(e5) < 1e-4:
                 return q
         raise LimitViolation(f"{self.name}: no inverse kinematics for an offset of "
                              f"({dx:.4f}, {dy:.4f}, {dz:.4f}) m "
@@ -213,11 +224,11 @@ class ArmActuator(InterfaceMotion):
     def step_joints(self, dt: float, q_ref: np.ndarray) -> None:
         """Track the joint reference ``q_ref`` (rad) for ``dt`` seconds: the joint limits clip it
         (counted), the velocity limits bound it, the motion model follows it."""
-        if not ((q_ref >= self.q_lo) & (q_ref <= self.q_hi)).all():
+        if not _within(q_ref, self.q_lo, self.q_hi):
             self._violation("position", q_ref)
             q_ref = np.clip(q_ref, self.q_lo, self.q_hi)
         qd_ref = (q_ref - self.q_ref) / dt
-        if not (np.abs(qd_ref) <= self.qd_max).all():
+        if not _within(qd_ref, self._qd_lo, self.qd_max):
             self._violation("velocity", qd_ref)
             qd_ref = np.clip(qd_ref, -self.qd_max, self.qd_max)
             q_ref = self.q_ref + qd_ref * dt
@@ -229,23 +240,26 @@ class ArmActuator(InterfaceMotion):
         r0 = self.q_ref
         self.q_ref = q_ref
         if self.motion_model == "independent":
-            # qd_ref = (q_ref - r0)/dt exactly, so its term folds into those of r0 and q_ref
-            p00, p01, p10, p11, a0, a1, b0, b1, c0, c1 = self._fold(dt)
-            q, qd = self.q, self.qd
-            self.q = p00 * q + p01 * qd + a0 * r0 + a1 * q_ref + c0 * qdd_ref
-            self.qd = p10 * q + p11 * qd + b0 * r0 + b1 * q_ref + c1 * qdd_ref
+            # qd_ref = (q_ref - r0)/dt exactly, so its term folds into those of r0 and q_ref:
+            # [q; qd] <- C [q; qd; r0; q_ref; qdd_ref], one product for all six joints
+            x = self._x
+            x[0], x[1], x[2], x[3], x[4] = self.q, self.qd, r0, q_ref, qdd_ref
+            self.q, self.qd = self._fold(dt) @ x
         else:
             self.q, self.qd = self._rk4_dynamics(q_ref, qd_ref, qdd_ref, dt)
-        jac = pin.computeFrameJacobian(self.model, self.data_act, self.q, self.fid, pin.LOCAL_WORLD_ALIGNED)
-        self.flange = self.data_act.oMf[self.fid].translation.copy()
+        # the flange's pose and velocity at the new state (frame velocity in LOCAL_WORLD_ALIGNED)
+        m, d, fid = self.model, self.data_act, self.fid
+        pin.forwardKinematics(m, d, self.q, self.qd)
+        self.flange = pin.updateFramePlacement(m, d, fid).translation.copy()
         self._z = float(self.flange[2]) + self.z_offset
-        self._v = float(jac[2] @ self.qd)
+        self._v = float(pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear[2])
 
-    def _fold(self, dt: float) -> tuple[float, ...]:
+    def _fold(self, dt: float) -> np.ndarray:
+        """The independent model's step as one (2, 5) matrix on [q; qd; r0; q_ref; qdd_ref]."""
         if self._folded is None or self._folded[0] != dt:
             (p00, p01, p10, p11), g0, g1, hv, ha = self._coef
-            self._folded = (dt, (p00, p01, p10, p11, g0[0] - hv[0] / dt, g1[0] + hv[0] / dt,
-                                 g0[1] - hv[1] / dt, g1[1] + hv[1] / dt, ha[0], ha[1]))
+            self._folded = (dt, np.array([[p00, p01, g0[0] - hv[0] / dt, g1[0] + hv[0] / dt, ha[0]],
+                                          [p10, p11, g0[1] - hv[1] / dt, g1[1] + hv[1] / dt, ha[1]]]))
         return self._folded[1]
 
     def _torque(self, q, qd, q_ref, qd_ref, qdd_ref) -> np.ndarray:
