@@ -73,8 +73,8 @@ def test_a_foreign_flood_is_dropped_by_the_kernel_and_the_robot_is_answered():
     # connected to the robot: the kernel, not Python, dropped them (a few came before the connect)
     assert summary["kernel_filtered_sessions"] >= 1 and summary["foreign"] < 0.01 * flooded
     # the robot is answered through the flood: the flooder spins one of the two cores, so on a
-    # machine that is busy as well a few replies come late (98 % seen under load); a flood that
-    # Python had to read would leave most cycles unanswered
+    # machine that is busy as well a few replies come late (98 % seen under load). The assertions
+    # above hold the mechanism (the kernel drops the flood); this one that the robot is answered
     assert c["matched"] >= 0.9 * emu["cycles"] and summary["stop_replies"] == 0
     assert "RSI_OFF" in emu["stop"]
 
