@@ -58,3 +58,17 @@ def test_scenario_dump_is_a_loadable_starting_point(tmp_path):
     from rthshil.scenario import load_scenario
 
     assert load_scenario(path) == load_scenario("kist-table2")
+
+
+def test_bench_virtual_splits_the_wall_time_into_startup_setup_and_trials(tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "virtual", "--trials", "2", "--repeat", "1", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["simulated_s"] == pytest.approx(8.0)
+    # the three parts are the process's wall time, and each factor is simulated / its time
+    assert doc["startup_s"] + doc["setup_s"] + doc["trials_s"] == pytest.approx(doc["process_wall_s"], rel=1e-9)
+    assert min(doc["startup_s"], doc["setup_s"], doc["trials_s"]) > 0
+    assert doc["realtime_factor_trials_only"] == pytest.approx(8.0 / doc["trials_s"])
+    assert doc["us_per_step"] == pytest.approx(doc["trials_s"] / 8000 * 1e6)
+    assert doc["target_realtime_factor"] == 100.0
+    assert doc["target_met"] == (doc["realtime_factor"] >= 100.0)

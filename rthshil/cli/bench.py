@@ -95,6 +95,11 @@ def bench_latency(args: argparse.Namespace) -> int:
     return 0 if out["verdict"] == "PASS" else 1
 
 
+# the targets for a 20-trial campaign, start-up included: the cheap 1-D actuators 100x, the KR16
+# 40x (issue 17); the Stewart platform and the IRB 120 keep the first plan's 20x
+VIRTUAL_TARGETS = {"kr16": 40.0, "irb120": 20.0, "stewart": 20.0}
+
+
 def bench_virtual(args: argparse.Namespace) -> int:
     actuator = check_actuators(args.actuator or "second-order")[0]
     cmd = [sys.executable, "-m", "rthshil", "virtual", "--scenario", args.scenario, "--actuator", actuator,
@@ -109,18 +114,29 @@ def bench_virtual(args: argparse.Namespace) -> int:
             return proc.returncode
         result = json.loads(proc.stdout)
         runs.append({"process_wall_s": wall, "in_process_wall_s": result["wall_s"],
-                     "simulated_s": result["simulated_s"]})
+                     "trials_wall_s": result["trials_wall_s"], "simulated_s": result["simulated_s"]})
     best = min(runs, key=lambda r: r["process_wall_s"])
+    steps = round(best["simulated_s"] / 1e-3)
+    target = VIRTUAL_TARGETS.get(actuator, 100.0)
+    factor = best["simulated_s"] / best["process_wall_s"]
     write_json(args.json, {
         "benchmark": "virtual campaign, one process, start-up included",
         "command": " ".join(cmd[1:]),
         "trials": args.trials,
         "simulated_s": best["simulated_s"],
         "process_wall_s": best["process_wall_s"],
-        "realtime_factor": best["simulated_s"] / best["process_wall_s"],
+        "realtime_factor": factor,
         "realtime_factor_excluding_startup": best["simulated_s"] / best["in_process_wall_s"],
+        "realtime_factor_trials_only": best["simulated_s"] / best["trials_wall_s"],
+        # where the time goes: the interpreter and imports before the command runs; the command's
+        # set-up (scenario, reference cache, models, scipy.signal for the ILC's Q filter); the trials
+        "startup_s": best["process_wall_s"] - best["in_process_wall_s"],
+        "setup_s": best["in_process_wall_s"] - best["trials_wall_s"],
+        "trials_s": best["trials_wall_s"],
+        "us_per_step": best["trials_wall_s"] / steps * 1e6 if steps else None,
         "runs": runs,
-        "target_realtime_factor": 20 if is_arm(actuator) or actuator == "stewart" else 50,  # the paper-scale models
+        "target_realtime_factor": target,
+        "target_met": factor >= target,
     })
     return 0
 

@@ -113,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     out["command_period_s"] = scenario.solver.command_period_s
     out["simulated_s"] = simulated
     out["wall_s"] = wall
+    out["trials_wall_s"] = sum(r.wall_s for _, r in runs)  # the trials alone, without the set-up
     out["realtime_factor"] = simulated / wall if wall > 0 else None
     if args.plots:
         from .. import plots
