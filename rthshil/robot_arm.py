@@ -198,11 +198,16 @@ class ArmActuator(InterfaceMotion):
         q = self.q_ref
         e = self._err
         for i in range(8):
-            jac = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
-            pose = d.oMf[fid]  # a copy each time it is read: read it once
+            refresh = self._ik_age >= 4 or i > 0
+            if refresh:  # the Jacobian (and the pose with it)
+                jac = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
+                pose = d.oMf[fid]  # a copy each time it is read: read it once
+            else:  # the pose alone, a third of the cost (the same bits)
+                pin.forwardKinematics(m, d, q)
+                pose = pin.updateFramePlacement(m, d, fid)
             e[:3] = target_p - pose.translation
             e[3:] = pin.log3(self._r_start.dot(pose.rotation.T))
-            if self._ik_age >= 4 or i > 0:
+            if refresh:
                 self._jinv = np.linalg.inv(jac)
                 self._ik_age = 0
             self._ik_age += 1
