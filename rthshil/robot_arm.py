@@ -143,6 +143,8 @@ class ArmActuator(InterfaceMotion):
         self.pose_start = pin.SE3(self.data_ref.oMf[self.fid])
         self._p_start = self.pose_start.translation.copy()
         self._r_start = self.pose_start.rotation.copy()
+        self._p_start_f = tuple(self._p_start.tolist())
+        self._target = np.zeros(3)
         self._err = np.zeros(6)
         self._ik_age = 4
         self._jinv = np.eye(6)
@@ -194,7 +196,9 @@ class ArmActuator(InterfaceMotion):
         1e-8 m, the next step removes). A jump of more than 0.1 mm iterates to convergence.
         """
         m, d, fid = self.model, self.data_ref, self.fid
-        target_p = self._p_start + (dx, dy, dz)
+        px, py, pz = self._p_start_f
+        target_p = self._target
+        target_p[0], target_p[1], target_p[2] = px + dx, py + dy, pz + dz  # a tuple would be converted each step
         q = self.q_ref
         e = self._err
         for i in range(8):
