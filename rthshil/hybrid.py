@@ -128,6 +128,8 @@ class HybridLoop:
         self.record = self._new_record()
         self._open = False
         self.compensator = make_compensator(scenario.compensator, scenario.solver.command_period_s)
+        self._compensate = not isinstance(self.compensator, NoCompensation)
+        self._extrapolate = scenario.npc.zdot_meas == "extrapolated"
         s = scenario.ilc
         self.tuner = (AutoTuner(s.lp, s.q_order, scenario.solver.command_period_s, s.auto_max_cut_hz, s.auto_margin,
                                 s.auto_growth, s.auto_backoff) if s.tuning == "auto" and s.enabled else None)
@@ -150,9 +152,7 @@ class HybridLoop:
         self.record = self._new_record()
         self._zmeas_prev = self.z0
         self._zdot_meas = self._zdot_meas_last = self._zdot_slope = 0.0
-        self._extrapolate = self.scenario.npc.zdot_meas == "extrapolated"
         self.compensator.reset()
-        self._compensate = not isinstance(self.compensator, NoCompensation)
         self._u_sent = 0.0
         self._force_ad = self.scenario.static_interface_force_n
         # dILC as floats: numpy scalars would carry numpy arithmetic down the whole
