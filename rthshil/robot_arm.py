@@ -146,7 +146,6 @@ class ArmActuator(InterfaceMotion):
         self._p_start_f = tuple(self._p_start.tolist())
         self._target = np.zeros(3)
         self._err = np.zeros(6)
-        self._ik_age = 4
         self._jinv = np.eye(6)
         self.q_lo, self.q_hi = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
         self.qd_max = self.model.velocityLimit.copy()
@@ -181,6 +180,7 @@ class ArmActuator(InterfaceMotion):
         self._z = z0
         self._v = 0.0
         self.flange = self._p_start.copy()
+        self._ik_age = 4  # the IK's first step takes a fresh Jacobian, not the last trial's inverse
 
     # -- one 1 kHz step ------------------------------------------------------------------------
     def joint_reference(self, z_ref: float) -> np.ndarray:
@@ -219,6 +219,7 @@ class ArmActuator(InterfaceMotion):
             e0, e1, e2, e3, e4, e5 = e.tolist()
             if abs(e0) + abs(e1) + abs(e2) + abs(e3) + abs(e4) + abs(e5) < 1e-4:
                 return q
+        self._ik_age = 4  # the inverse of a failed solve (NaN, or of a pose never reached) is not kept
         raise LimitViolation(f"{self.name}: no inverse kinematics for an offset of "
                              f"({dx:.4f}, {dy:.4f}, {dz:.4f}) m "
                              f"(residual {np.linalg.norm(e):.1e})")

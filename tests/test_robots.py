@@ -72,6 +72,23 @@ def test_limits_are_enforced_and_reported():
             arm.step(0.001, 0.11 + 3.0 * k / 3000)  # up 3 m: out of reach
 
 
+@pytest.mark.parametrize("bad", [float("nan"), 0.11 + 5.0])
+def test_a_failed_inverse_kinematics_leaves_the_arm_usable_after_a_reset(bad):
+    arm = ArmActuator("kr16", 0.001)
+    arm.reset(0.11)
+    arm.step(0.001, 0.11)
+    with pytest.raises(LimitViolation, match="no inverse kinematics"):
+        arm.step(0.001, bad)
+    arm.reset(0.11)  # the next trial: the Jacobian inverse of the failed solve is not reused
+    fresh = ArmActuator("kr16", 0.001)
+    fresh.reset(0.11)
+    for k in range(1, 5):
+        arm.step(0.001, 0.11 + 1e-5 * k)
+        fresh.step(0.001, 0.11 + 1e-5 * k)
+    assert np.isfinite(arm.q).all()
+    assert arm.position == pytest.approx(fresh.position, abs=1e-12)
+
+
 def _track(arm, seconds=4.0):
     arm.reset(0.11)
     errs = []
