@@ -31,8 +31,6 @@ from typing import Callable
 import can
 import numpy as np
 
-from rthshil.stats import percentiles
-
 from . import protocol as p
 from .protocol import Identity, Op
 
@@ -352,8 +350,14 @@ class FTSensor:
         return None
 
     def latency_percentiles(self, qs: tuple[float, ...] = (50, 90, 99, 99.9)) -> dict[str, float]:
+        """Reply latency (us): ``{"p50_us": ..., "max_us": ...}``; empty before the first reply."""
         n = min(self._lat_n, len(self._latency))
-        return percentiles(self._latency[:n], qs, scale=1e6)
+        if n == 0:
+            return {}
+        us = self._latency[:n] * 1e6
+        out = {f"p{q:g}_us": float(v) for q, v in zip(qs, np.percentile(us, qs))}
+        out["max_us"] = float(us.max())
+        return out
 
     def summary(self) -> dict:
         """Counters and reply latency (what a run's summary reports of the sensor)."""

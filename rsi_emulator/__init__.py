@@ -1,6 +1,6 @@
 """The KR C4 and robot stand-in (RSI client emulator). Built on the rthshil core."""
 
-from rthshil._lazy import lazy_exports
+from rthshil.base.lazy import lazy_exports
 
 _EXPORTS = {
     "Emulator": ".emulator", "EmulatorSettings": ".emulator",

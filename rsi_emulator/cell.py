@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import math
 
-from rthshil.krc4 import ControllerImperfections
-from rthshil.plant import CartesianMotion, ForceHistory, JointMotion, Plant
-from rthshil.scenario import Scenario
-from rthshil.specimen import Specimen
+from rthshil.model.scenario import Scenario
+from rthshil.model.settings import ControllerImperfections
+from rthshil.model.specimen import Specimen
+from rthshil.transfer.plant import CartesianMotion, ForceHistory, JointMotion, Plant
 
 __all__ = ["Cell"]
 

@@ -11,13 +11,13 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from rthshil.actuators import ACTUATORS, actuator_options
-from rthshil.config import ConfigError
-from rthshil.hostport import parse_host_port
-from rthshil.rsi.cycle import CYCLES_MS, DEFAULT_CYCLE_MS
-from rthshil.rsi.ethernet import load_ethernet_config
-from rthshil.scenario import load_scenario
-from rthshil.transfer import MOTION_MODELS
+from rthshil.base.config import ConfigError
+from rthshil.base.hostport import parse_host_port
+from rthshil.model.scenario import load_scenario
+from rthshil.model.settings import MOTION_MODELS
+from rthshil.protocol.cycle import CYCLES_MS, DEFAULT_CYCLE_MS, rsi_period
+from rthshil.protocol.ethernet import load_ethernet_config
+from rthshil.transfer.registry import ACTUATORS, actuator_options
 
 from .emulator import Emulator, EmulatorSettings
 
@@ -69,11 +69,11 @@ async def _run(args: argparse.Namespace) -> dict:
             raise ConfigError(f"--signal takes TAG=NUMBER, got '{item}'")
     settings = EmulatorSettings(
         signals=signals, server=parse_host_port(args.server, None, "--server"), actuator=args.actuator, actuator_options=opts,
-        pre_delay_ms=args.pre_delay_ms, post_delay_ms=args.post_delay_ms, jitter_ms=args.jitter_ms,
-        loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, cycle_ms=args.cycle_ms,
+        pre_delay_s=args.pre_delay_ms * 1e-3, post_delay_s=args.post_delay_ms * 1e-3, jitter_s=args.jitter_ms * 1e-3,
+        loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, period=rsi_period(args.cycle_ms, "--cycle-ms"),
         ipoc_step=args.ipoc_step, timeout=args.timeout, timeout_mode=args.timeout_mode,
         correction=args.correction, duration_s=args.duration, precise_timing=args.precise,
-        stall_ms=args.stall_ms, stall_every_s=args.stall_every_s)
+        stall_s=args.stall_ms * 1e-3, stall_every_s=args.stall_every_s)
     emu = Emulator(cfg, settings, load_scenario(args.scenario))
     sensor = bus = None
     if args.can:

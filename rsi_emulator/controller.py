@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rthshil.rsi.ethernet import EthernetConfig
+from rthshil.protocol.ethernet import EthernetConfig
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ Every cycle (4 ms ``#IPO_FAST`` or 12 ms ``#IPO``), on absolute deadlines (no dr
 
 Transport imperfections, each a setting: datagram loss (each direction), duplication,
 reordering (a datagram held back and sent after the next), and send jitter (each datagram
-leaves up to ``jitter_ms`` after its deadline). The specimen's force feeds a simulated CAN
+leaves up to ``jitter_s`` after its deadline). The specimen's force feeds a simulated CAN
 force sensor when a bus is given.
 """
 
@@ -25,13 +25,14 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from rthshil.plant import CartesianMotion, JointMotion
-from rthshil.rsi.codec import Rejected, RobEncoder, SenDecoder
-from rthshil.krc4 import ControllerImperfections
-from rthshil.rsi.cycle import DEFAULT_CYCLE_MS, check_cycle_ms
-from rthshil.rsi.ethernet import EthernetConfig
-from rthshil.scenario import Scenario
-from rthshil.stats import Histogram
+from rthshil.base.stats import Histogram
+from rthshil.model.period import DEFAULT_PERIOD, CommandPeriod
+from rthshil.model.scenario import Scenario
+from rthshil.model.settings import ControllerImperfections
+from rthshil.protocol.codec import Rejected, RobEncoder, SenDecoder
+from rthshil.protocol.cycle import check_cycle_ms
+from rthshil.protocol.ethernet import EthernetConfig
+from rthshil.transfer.plant import CartesianMotion, JointMotion
 
 from .cell import Cell
 from .controller import AxisCorr, AxisCorrMon, PosCorr, PosCorrMon, RsiController, RsiStopped
@@ -44,13 +45,13 @@ class EmulatorSettings:
     server: tuple[str, int] = ("127.0.0.1", 49152)
     actuator: str = "ideal"
     actuator_options: dict = field(default_factory=dict)
-    pre_delay_ms: float = 16.0
-    post_delay_ms: float = 16.0
-    jitter_ms: float = 0.0
+    pre_delay_s: float = 0.016  # reply to motion, the protocol's cycle included
+    post_delay_s: float = 0.016  # motion to RIst
+    jitter_s: float = 0.0  # each datagram leaves up to this much after its deadline
     loss: float = 0.0
     duplicate: float = 0.0
     reorder: float = 0.0
-    cycle_ms: float = DEFAULT_CYCLE_MS
+    period: CommandPeriod = DEFAULT_PERIOD  # the RSI cycle (4 ms #IPO_FAST or 12 ms #IPO)
     ipoc_step: int | None = None  # IPOC advance per datagram; None: the cycle in ms (4 or 12), as a KR C4
     ipoc_start: int = 115_859_599
     timeout: int = 100
@@ -64,7 +65,7 @@ class EmulatorSettings:
     seed: int = 1
     status_every_s: float = 1.0
     precise_timing: bool = False  # spin the last 1.5 ms to each deadline (asyncio sleeps wake up to 1 ms late)
-    stall_ms: float = 0.0  # every stall_every_s the controller stalls this long (then catches up its deadlines)
+    stall_s: float = 0.0  # every stall_every_s the controller stalls this long (then catches up its deadlines)
     # SEND values of a program running in RSI_MOVECORR that the models do not make (a driver that
     # scales by the override must not read 0 %): user tags of the SEND part, by tag
     signals: dict = field(default_factory=lambda: {"OvPro.R": 100.0, "ProgStatus.R": 3.0})
@@ -77,26 +78,26 @@ class Emulator(asyncio.DatagramProtocol):
     def __init__(self, config: EthernetConfig, settings: EmulatorSettings, scenario: Scenario | None = None,
                  status_stream=sys.stderr):  # None: no status lines
         s = settings
-        check_cycle_ms(s.cycle_ms, "cycle_ms")
+        check_cycle_ms(s.period.cycle_ms, "cycle_ms")
         for name in ("loss", "duplicate", "reorder"):
             if not 0.0 <= getattr(s, name) < 1.0:
                 raise ValueError(f"{name} is a probability in [0, 1)")
-        for name in ("pre_delay_ms", "post_delay_ms", "jitter_ms", "stall_ms"):
+        for name in ("pre_delay_s", "post_delay_s", "jitter_s", "stall_s"):
             if not getattr(s, name) >= 0.0:
                 raise ValueError(f"{name} must be zero or more, got {getattr(s, name)}")
         if not s.stall_every_s > 0 or s.timeout < 1:
             raise ValueError("stall_every_s must be positive and timeout at least 1 cycle")
         self.config = config
-        self.s = s
-        self.cycle = s.cycle_ms * 1e-3
+        self.settings = s
+        self.cycle = s.period.cycle_s
         # the controller's cycle on the PC's clock: its own clock drifts against the PC's
-        self.period = self.cycle * (1.0 + s.controller.clock_drift_ppm * 1e-6)
-        self.ipoc_step = s.ipoc_step if s.ipoc_step is not None else round(s.cycle_ms)
+        self.send_period_s = self.cycle * (1.0 + s.controller.clock_drift_ppm * 1e-6)
+        self.ipoc_step = s.ipoc_step if s.ipoc_step is not None else s.period.ipoc_step
         self.space = config.correction_space()  # RKorr (Cartesian) or AK (axis) corrections
         motion = JointMotion if self.space == "axis" else CartesianMotion
-        self.robot = motion(s.actuator, options=s.actuator_options, command_period_s=self.cycle)
+        self.robot = motion(s.actuator, options=s.actuator_options, command_steps=s.period.steps)
         self._q0_deg = self.robot.joints_deg()  # the axis angles at RSI_ON
-        self.cell = Cell(self.robot, s.pre_delay_ms * 1e-3, s.post_delay_ms * 1e-3, self.cycle, scenario,
+        self.cell = Cell(self.robot, s.pre_delay_s, s.post_delay_s, self.cycle, scenario,
                          controller=s.controller)
         self.controller = RsiController(config, s.correction, s.timeout, s.timeout_mode, s.poscorr, s.monitor,
                                         s.axiscorr, s.axismon)
@@ -130,7 +131,7 @@ class Emulator(asyncio.DatagramProtocol):
         self.transport = transport
 
     def datagram_received(self, data: bytes, addr) -> None:
-        if self.s.loss and self.rng.random() < self.s.loss:
+        if self.settings.loss and self.rng.random() < self.settings.loss:
             self.counters["lost_in"] += 1
             return
         try:
@@ -148,7 +149,7 @@ class Emulator(asyncio.DatagramProtocol):
         pass  # ICMP port unreachable while the server is not up: the reply is simply late
 
     def _send(self, data: bytes) -> None:
-        s, c = self.s, self.counters
+        s, c = self.settings, self.counters
         if s.loss and self.rng.random() < s.loss:
             c["lost_out"] += 1
             return
@@ -193,10 +194,11 @@ class Emulator(asyncio.DatagramProtocol):
             v[sl["Delay.D"]] = self.controller.late_total
         return self.encoder.encode(ipoc, v)
 
-    async def run(self) -> dict:
+    async def run(self, server: tuple[str, int] | None = None) -> dict:
+        """Send to ``server`` (HOST, PORT; default the settings') until RSI stops; the summary."""
         loop = asyncio.get_running_loop()
-        s = self.s
-        self.transport, _ = await loop.create_datagram_endpoint(lambda: self, remote_addr=s.server)
+        s = self.settings
+        self.transport, _ = await loop.create_datagram_endpoint(lambda: self, remote_addr=server or s.server)
         self.t_mono0 = time.monotonic()
         next_status = s.status_every_s
         k = 0
@@ -209,7 +211,7 @@ class Emulator(asyncio.DatagramProtocol):
             self._sent_at(time.monotonic())
             while True:
                 k += 1
-                t = k * self.period
+                t = k * self.send_period_s
                 deadline = self.t_mono0 + t
                 delay = deadline - time.monotonic()
                 if s.precise_timing:
@@ -233,17 +235,17 @@ class Emulator(asyncio.DatagramProtocol):
                 step = max(abs(correction[i] - prev[i]) for i in range(n))
                 if step > self.max_applied_step_mm:
                     self.max_applied_step_mm = step
-                if s.stall_ms > 0 and t >= next_stall:
+                if s.stall_s > 0 and t >= next_stall:
                     next_stall += s.stall_every_s
-                    time.sleep(s.stall_ms * 1e-3)  # the whole controller process stalls, deadlines run on
+                    time.sleep(s.stall_s)  # the whole controller process stalls, deadlines run on
                 # 2. the cell: this correction is in force from the datagram it answers
-                self.cell.push_correction(t - self.period, correction[:6] if self.space == "axis" else correction[:3])
-                self.cell.advance_to(t + self.period)
+                self.cell.push_correction(t - self.send_period_s, correction[:6] if self.space == "axis" else correction[:3])
+                self.cell.advance_to(t + self.send_period_s)
                 # 3. the next datagram
                 ipoc += self.ipoc_step
                 data = self.build(ipoc, t, correction)
-                if s.jitter_ms > 0:
-                    loop.call_later(self.rng.uniform(0.0, s.jitter_ms) * 1e-3, self._send, data)
+                if s.jitter_s > 0:
+                    loop.call_later(self.rng.uniform(0.0, s.jitter_s), self._send, data)
                 else:
                     self._send(data)
                 self._sent_at(time.monotonic())
@@ -288,8 +290,8 @@ class Emulator(asyncio.DatagramProtocol):
                       "max_ms": self.max_period_s * 1e3}
         return {"stop": self.stop_reason, "exit_code": self.exit_code, "cycles": self.cycles_sent,
                 "delay_reported": self.controller.late_total, "counters": dict(self.counters),
-                "period": period, "max_applied_step_mm": self.max_applied_step_mm, "correction_mode": self.s.correction, "actuator": self.s.actuator,
-                "pre_delay_ms": self.s.pre_delay_ms, "post_delay_ms": self.s.post_delay_ms,
+                "period": period, "max_applied_step_mm": self.max_applied_step_mm, "correction_mode": self.settings.correction, "actuator": self.settings.actuator,
+                "pre_delay_ms": self.settings.pre_delay_s * 1e3, "post_delay_ms": self.settings.post_delay_s * 1e3,
                 "message": self.controller.message}
 
     def wrench(self) -> tuple[float, float, float, float, float, float]:

@@ -7,22 +7,28 @@ The public API, by what it holds (imported on first use):
   :class:`CartesianMotion`, :func:`make_actuator`, :func:`reference_solution`;
 * the harnesses: :class:`VirtualExperiment`, :func:`run_campaign`, :func:`run_loopback`;
 * the RSI server: see :mod:`rthshil.rsi`.
+
+The package's folders are its layers, lowest first: ``base``, ``model``, ``control`` and
+``transfer``, ``protocol``, ``studies``, ``rsi``, ``lab``, ``monitor``, ``analysis``, ``bench``,
+``cli`` (``docs/architecture.md``).
 """
 
-from ._lazy import lazy_exports
+from .base.lazy import lazy_exports
 
 _EXPORTS = {
-    "Scenario": ".scenario", "load_scenario": ".scenario", "at_command_period": ".scenario",
-    "apply_overrides": ".overrides",
-    "HybridLoop": ".hybrid", "TrialRecord": ".hybrid",
-    "TrialDriver": ".trials", "TrialResult": ".trials",
-    "Plant": ".plant", "VerticalMotion": ".plant", "CartesianMotion": ".plant", "ForceHistory": ".plant",
-    "ACTUATORS": ".actuators", "make_actuator": ".actuators", "register": ".actuators",
-    "reference_solution": ".reference",
-    "VirtualExperiment": ".virtual", "TransferSettings": ".virtual", "run_campaign": ".virtual",
-    "run_loopback": ".loopback",
-    "ForceSource": ".forcesource",
-    "COLUMNS": ".record", "RecordWriter": ".record", "read_record": ".record",
+    "Scenario": ".model.scenario", "load_scenario": ".model.scenario", "at_command_period": ".model.scenario",
+    "CommandPeriod": ".model.period", "apply_overrides": ".model.overrides",
+    "reference_solution": ".model.reference",
+    "HybridLoop": ".control.hybrid", "TrialRecord": ".control.record",
+    "TrialDriver": ".control.trials", "TrialResult": ".control.trials",
+    "COLUMNS": ".control.record", "RecordWriter": ".control.record", "read_record": ".control.record",
+    "Plant": ".transfer.plant", "VerticalMotion": ".transfer.plant", "CartesianMotion": ".transfer.plant",
+    "ForceHistory": ".transfer.plant",
+    "ACTUATORS": ".transfer.registry", "make_actuator": ".transfer.registry", "register": ".transfer.registry",
+    "TransferSettings": ".transfer.settings",
+    "VirtualExperiment": ".studies.virtual", "run_campaign": ".studies.virtual",
+    "run_loopback": ".lab.loopback",
+    "ForceSource": ".rsi.forcesource",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__ = lazy_exports(__name__, _EXPORTS)

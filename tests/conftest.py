@@ -2,7 +2,7 @@ from pathlib import Path
 
 import pytest
 
-from rthshil.scenario import Scenario, load_scenario
+from rthshil.model.scenario import Scenario, load_scenario
 
 DATA = Path(__file__).parent / "data"
 
@@ -14,7 +14,7 @@ def table1() -> Scenario:
 
 @pytest.fixture(scope="session")
 def table1_reference(table1):
-    from rthshil.reference import reference_solution
+    from rthshil.model.reference import reference_solution
 
     return reference_solution(table1)
 
@@ -25,3 +25,12 @@ def pytest_configure(config):
     import tempfile
 
     os.environ.setdefault("RTHSHIL_CACHE_DIR", tempfile.mkdtemp(prefix="rthshil-test-cache-"))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test under tests/realtime/ runs real UDP/CAN timing on the machine's clock: it carries
+    the ``realtime`` marker (``-m "not realtime"`` leaves it out)."""
+    folder = Path(__file__).parent / "realtime"
+    for item in items:
+        if folder in Path(item.fspath).parents:
+            item.add_marker(pytest.mark.realtime)

@@ -306,9 +306,9 @@ def linear_nmse(x: np.ndarray, y: np.ndarray, held: np.ndarray) -> float:
 
 def histograms(result: Score, path, title: str = "") -> None:
     """Histograms of the gradients per input as one PNG."""
-    from ..plots import _pyplot
+    from ..base.figures import pyplot, save
 
-    plt = _pyplot()
+    plt = pyplot()
     g = result.gradients
     n = g.shape[1]
     cols = min(n, 4)
@@ -323,6 +323,4 @@ def histograms(result: Score, path, title: str = "") -> None:
         ax.set_title(f"{result.inputs[i]}: std {result.per_input[i]['std']:.3f}", fontsize=8)
         ax.tick_params(labelsize=7)
     fig.suptitle(f"{title}  grad_std {result.grad_std:.4f}", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)

@@ -11,7 +11,7 @@ import logging
 import sys
 from typing import Sequence
 
-from ..config import ConfigError
+from ..base.config import ConfigError
 from . import bench, compare, doctor, loopback, model, monitor, nonlinearity, scenario, serve, study, sweep, virtual
 
 COMMANDS = (scenario, model, virtual, sweep, study, compare, nonlinearity, loopback, doctor, serve, monitor, bench)

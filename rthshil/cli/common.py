@@ -1,31 +1,22 @@
-"""What the ``rthshil`` commands share: JSON output, scenario and actuator options."""
+"""What the ``rthshil`` commands share: scenario, controller, actuator and cycle options.
+
+Every option is parsed here, once, into the SI objects the layers below take (a scenario with
+its overrides, a :class:`~rthshil.model.period.CommandPeriod`, actuator options): the units
+change at the command line and nowhere else.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 from typing import Any
 
-from ..actuators import ACTUATORS, actuator_kind, actuator_options
-from ..config import ConfigError
-from ..overrides import apply_overrides, parse_assignments
-from ..rsi.cycle import CYCLES_MS, DEFAULT_CYCLE_MS
-from ..scenario import BUILTIN, Scenario, load_scenario
-from ..transfer import MOTION_MODELS
-
-
-def write_json(path: str | None, data: Any) -> None:
-    """``data`` as JSON to ``path``, or to stdout for None or '-'."""
-    text = json.dumps(data, indent=2)
-    if path in (None, "-"):
-        print(text)
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"--json {path}: is a folder, not a file")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(text + "\n")
+from ..base.config import ConfigError
+from ..model.overrides import apply_overrides, parse_assignments
+from ..model.period import CommandPeriod
+from ..model.scenario import BUILTIN, Scenario, load_scenario
+from ..model.settings import MOTION_MODELS
+from ..protocol.cycle import CYCLES_MS, DEFAULT_CYCLE_MS, rsi_period
+from ..transfer.registry import ACTUATORS, actuator_kind, actuator_options
 
 
 def add_scenario_args(p: argparse.ArgumentParser) -> None:
@@ -35,12 +26,20 @@ def add_scenario_args(p: argparse.ArgumentParser) -> None:
                    help="override any scenario field by its dotted name, e.g. --set npc.gd_kg_per_s=400")
 
 
-def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--motion-model", choices=MOTION_MODELS,
-                   help="joint-space motion model of the arms (default: the scenario's [transfer], else independent)")
+def add_controller_args(p: argparse.ArgumentParser, learning: bool = True) -> None:
+    """The hybrid loop's options that override scenario fields (:func:`scenario_from_args`);
+    ``learning`` adds the ILC's gain and filter, the P gain, NPC/ILC switches and the integrator."""
+    if learning:
+        from ..model.integrators import METHODS
 
-
-def add_compensator_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--lp", type=float, help="ILC learning gain Lp")
+        p.add_argument("--fq-cut", type=float, help="zero-phase low-pass Q with this cutoff (Hz)")
+        p.add_argument("--q-scalar", type=float, help="scalar Q in (0, 1] instead of the low-pass")
+        p.add_argument("--kp", type=float, help="task-space P gain")
+        p.add_argument("--no-npc", action="store_true", help="switch the passivity controller off")
+        p.add_argument("--no-ilc", action="store_true", help="switch learning off (every trial is trial 1)")
+        p.add_argument("--integrator", choices=METHODS)
+    p.set_defaults(learning_options=learning)
     p.add_argument("--ilc", choices=("fixed", "auto"),
                    help="auto: the ILC chooses its Q cut-off from the identified delay and rolls back a "
                         "growing error (default: the scenario's ilc.tuning)")
@@ -48,6 +47,11 @@ def add_compensator_args(p: argparse.ArgumentParser) -> None:
                    help="delay compensator between the numerical command and zad (default: the scenario's)")
     p.add_argument("--compensator-delay-ms", type=float,
                    help="the delay it compensates (extrapolation) or starts from (ats)")
+
+
+def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--motion-model", choices=MOTION_MODELS,
+                   help="joint-space motion model of the arms (default: the scenario's [transfer], else independent)")
 
 
 def add_monitor_args(p: argparse.ArgumentParser) -> None:
@@ -62,7 +66,7 @@ def add_monitor_args(p: argparse.ArgumentParser) -> None:
 
 def monitor_launcher(args: argparse.Namespace):
     """The :class:`~rthshil.monitor.launch.MonitorLauncher` the options ask for, or None."""
-    if not getattr(args, "monitor", None):
+    if not args.monitor:
         return None
     from ..monitor.launch import MonitorLauncher
 
@@ -74,6 +78,11 @@ def add_cycle_arg(p: argparse.ArgumentParser) -> None:
                    help="the RSI cycle and command period: 4 (#IPO_FAST) or 12 (#IPO)")
 
 
+def period_from_args(args: argparse.Namespace) -> CommandPeriod:
+    """The run's command period from ``--cycle-ms`` (the one place its unit changes)."""
+    return rsi_period(args.cycle_ms, "--cycle-ms")
+
+
 def check_actuators(text: str) -> list[str]:
     names = [a.strip() for a in text.split(",") if a.strip()]
     for name in names:
@@ -82,10 +91,11 @@ def check_actuators(text: str) -> list[str]:
     return names
 
 
-def options_for(name: str, args: argparse.Namespace) -> dict[str, Any]:
-    """The actuator options the command line sets for ``name``."""
-    return actuator_options(name, getattr(args, "motion_model", None), getattr(args, "wn_hz", None),
-                            getattr(args, "zeta", None))
+def options_for(name: str, args: argparse.Namespace, natural_frequency_hz: float | None = None,
+                damping_ratio: float | None = None) -> dict[str, Any]:
+    """The actuator options the command line sets for ``name``: an arm's motion model, the
+    second-order lag's frequency and damping."""
+    return actuator_options(name, args.motion_model, natural_frequency_hz, damping_ratio)
 
 
 def is_arm(name: str) -> bool:
@@ -98,28 +108,38 @@ def positive(name: str, value: float | int | None) -> None:
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    scenario = load_scenario(args.scenario)
-    overrides = parse_assignments(getattr(args, "set", None))
-    if getattr(args, "lp", None) is not None:
-        overrides["ilc.lp"] = args.lp
-    if getattr(args, "fq_cut", None) is not None:
-        overrides["ilc.q"] = "lowpass"
-        overrides["ilc.q_cut_hz"] = args.fq_cut
-    if getattr(args, "q_scalar", None) is not None:
-        overrides["ilc.q"] = "scalar"
-        overrides["ilc.q_scalar"] = args.q_scalar
-    if getattr(args, "kp", None) is not None:
-        overrides["kp"] = args.kp
-    if getattr(args, "no_npc", False):
-        overrides["npc.enabled"] = False
-    if getattr(args, "no_ilc", False):
-        overrides["ilc.enabled"] = False
-    if getattr(args, "ilc", None):
+    """The scenario of ``--scenario`` with its ``--set`` overrides."""
+    return _with(load_scenario(args.scenario), parse_assignments(args.set))
+
+
+def controlled_scenario(args: argparse.Namespace) -> Scenario:
+    """:func:`scenario_from_args` and the controller options of :func:`add_controller_args`."""
+    overrides = parse_assignments(args.set)
+    if args.learning_options:
+        if args.lp is not None:
+            overrides["ilc.lp"] = args.lp
+        if args.fq_cut is not None:
+            overrides["ilc.q"] = "lowpass"
+            overrides["ilc.q_cut_hz"] = args.fq_cut
+        if args.q_scalar is not None:
+            overrides["ilc.q"] = "scalar"
+            overrides["ilc.q_scalar"] = args.q_scalar
+        if args.kp is not None:
+            overrides["kp"] = args.kp
+        if args.no_npc:
+            overrides["npc.enabled"] = False
+        if args.no_ilc:
+            overrides["ilc.enabled"] = False
+        if args.integrator:
+            overrides["solver.integrator"] = args.integrator
+    if args.ilc:
         overrides["ilc.tuning"] = args.ilc
-    if getattr(args, "compensator", None):
+    if args.compensator:
         overrides["compensator.kind"] = args.compensator
-    if getattr(args, "compensator_delay_ms", None) is not None:
+    if args.compensator_delay_ms is not None:
         overrides["compensator.delay_s"] = args.compensator_delay_ms * 1e-3
-    if getattr(args, "integrator", None):
-        overrides["solver.integrator"] = args.integrator
+    return _with(load_scenario(args.scenario), overrides)
+
+
+def _with(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
     return apply_overrides(scenario, overrides) if overrides else scenario

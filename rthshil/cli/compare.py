@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import add_scenario_args, positive, write_json
+from ..base.jsonfile import write_json
+from .common import add_scenario_args, positive
 
 
 def _list(text: str, kind=str) -> tuple:
@@ -31,10 +32,10 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..actuators import ACTUATORS
-    from ..compare import LINKS, METHODS, run_compare, write_outputs
-    from ..config import ConfigError
-    from ..scenario import load_scenario
+    from ..base.config import ConfigError
+    from ..model.scenario import load_scenario
+    from ..studies.compare import LINKS, METHODS, run_compare, write_outputs
+    from ..transfer.registry import ACTUATORS
 
     positive("--trials", args.trials)
     if args.set:

@@ -13,7 +13,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..doctor import run_doctor
+    from ..rsi.doctor import run_doctor
 
     d = run_doctor(args.config, args.offline)
     for f in d.findings:

@@ -4,12 +4,21 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from ..actuators import ACTUATORS
-from ..config import ConfigError
-from .common import (add_compensator_args, add_cycle_arg, add_monitor_args, add_motion_model_arg, add_scenario_args, is_arm,
-                     monitor_launcher, positive, scenario_from_args, write_json)
+from ..base.config import ConfigError
+from ..base.jsonfile import write_json
+from ..transfer.registry import ACTUATORS
+from .common import (
+    add_controller_args,
+    add_cycle_arg,
+    add_monitor_args,
+    add_motion_model_arg,
+    add_scenario_args,
+    controlled_scenario,
+    monitor_launcher,
+    period_from_args,
+    positive,
+)
 
 
 def add_parser(sub) -> None:
@@ -32,7 +41,7 @@ def add_parser(sub) -> None:
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="SCHED_FIFO priority for the process and its threads, where permitted (reported in the JSON)")
     p.add_argument("--quiet", action="store_true")
-    add_compensator_args(p)
+    add_controller_args(p, learning=False)
     add_monitor_args(p)
     p.set_defaults(func=run)
 
@@ -40,32 +49,23 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     import asyncio
 
-    from ..loopback import LoopbackFault, run_loopback
-    from ..trials import print_progress
+    from ..control.trials import print_progress
+    from ..lab.loopback import LoopbackFault, loopback_transfer, run_loopback
 
-    from ..virtual import TransferSettings
-
-    scenario = scenario_from_args(args)
+    scenario = controlled_scenario(args)
     positive("--trials", args.trials)
-    transfer = TransferSettings.of(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,
-                                   args.motion_model, default_actuator="kr16")
-    args.actuator = transfer.actuator
-    pre_ms, post_ms = transfer.pre_delay_s * 1e3, transfer.post_delay_s * 1e3
-    if not pre_ms >= args.cycle_ms:
-        raise ConfigError(f"the pre-processing delay (--delay-ms) must be at least one cycle ({args.cycle_ms:g} ms): "
-                          f"the controller uses a reply at its next cycle, got {pre_ms:g}")
+    period = period_from_args(args)
+    transfer = loopback_transfer(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,
+                                 args.motion_model, period, args.space)
     for name in ("settle_s", "return_s"):
-        if not getattr(args, name) >= 0:
+        if not vars(args)[name] >= 0:
             raise ConfigError(f"--{name.replace('_', '-')} must be zero or more seconds")
-    opts = transfer.actuator_options if is_arm(args.actuator) else {}
-    if args.space == "axis" and not is_arm(args.actuator):
-        raise ConfigError(f"--space axis moves joints: --actuator {args.actuator} has none (use kr16 or irb120)")
-    if args.can and args.can != "virtual":
+    if args.can != "virtual":
         raise ConfigError("this loopback runs in one process on python-can's virtual bus; for a kernel bus run "
                           "rthshil serve --task rths --can socketcan:vcan0 and rsi-emulator --can socketcan:vcan0")
-    print(f"rthshil loopback: {scenario.name}, {args.actuator}, tau = {pre_ms:g} + {post_ms:g} ms, "
-          f"{args.trials} trials, cycle {args.cycle_ms:g} ms (RSI over UDP 127.0.0.1, CAN on the virtual bus)",
-          file=sys.stderr)
+    print(f"rthshil loopback: {scenario.name}, {transfer.actuator}, tau = {transfer.pre_delay_s * 1e3:g} + "
+          f"{transfer.post_delay_s * 1e3:g} ms, {args.trials} trials, cycle {period.cycle_ms:g} ms (RSI over UDP "
+          "127.0.0.1, CAN on the virtual bus)", file=sys.stderr)
     realtime_report = None
     if args.realtime_priority is not None:
         from ..rsi import realtime
@@ -76,15 +76,17 @@ def run(args: argparse.Namespace) -> int:
     launcher = monitor_launcher(args)  # its address checked before anything starts
     monitor = None
     if launcher is not None:
-        from ..monitor.launch import reference_at_command_period
+        from ..model.refcache import reference_at_command_period
+        from ..model.scenario import at_command_period
+
+        reference = reference_at_command_period(at_command_period(scenario, period))
 
         def monitor(server, emulator):
-            return launcher.start(server, scenario.name, reference_at_command_period(server.task.scenario))
+            return launcher.start(server, scenario.name, reference)
     try:
-        result = asyncio.run(run_loopback(scenario, args.actuator, pre_ms, args.trials, opts, args.record,
-                                          args.settle_s, args.return_s, None if args.quiet else print_progress,
-                                          cycle_ms=args.cycle_ms, space=args.space, monitor=monitor,
-                                          post_delay_ms=post_ms, controller=transfer.controller))
+        result = asyncio.run(run_loopback(scenario, transfer, args.trials, period, args.record, args.settle_s,
+                                          args.return_s, None if args.quiet else print_progress,
+                                          space=args.space, monitor=monitor))
     except LoopbackFault as exc:
         print(f"rthshil loopback: {exc}", file=sys.stderr)
         if exc.summary is not None and args.json:
@@ -99,14 +101,9 @@ def run(args: argparse.Namespace) -> int:
     if realtime_report is not None:
         out["realtime"] = realtime_report
     if args.plots:
-        from .. import plots
+        from ..studies.plots import campaign_figures
 
-        d = Path(args.plots)
-        d.mkdir(parents=True, exist_ok=True)
-        c = result.campaign
-        out["plots"] = [str(plots.fig4(c, c.reference, d / "loopback_fig4_interface.png")),
-                        str(plots.fig5b([("loopback", c)], d / "loopback_convergence.png")),
-                        str(plots.tracking_error([("loopback", c)], d / "loopback_tracking_error.png"))]
+        out["plots"] = campaign_figures([("loopback", result.campaign)], args.plots, prefix="loopback_")
     write_json(args.json, out)
     t = out["trials"]
     print(f"loopback: {len(t)} trials, e_rms_rel {t[0]['e_rms_rel']:.3e} -> {t[-1]['e_rms_rel']:.3e}, "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import write_json
+from ..base.jsonfile import write_json
 
 
 def add_parser(sub) -> None:
@@ -29,15 +29,16 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..config import ConfigError
-    from ..models import shear_building, write_model
+    from ..base.config import ConfigError
+    from ..model.matrix_files import write_model
+    from ..model.shear_building import shear_building
 
     if args.yield_force_n is not None and not args.opensees:
         raise ConfigError("--yield-force-n makes a nonlinear OpenSees model: add --opensees")
     if args.yield_force_n is not None and not args.yield_force_n > 0:
         raise ConfigError(f"--yield-force-n must be positive, got {args.yield_force_n}")
     if args.opensees:
-        from ..opensees import write_opensees_model
+        from ..model.opensees import write_opensees_model
 
         shear_building(args.dofs, args.storey_mass_kg, args.storey_stiffness_n_per_m,
                        args.storey_damping_n_s_per_m, args.storey_height_m)  # the same checks

@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..config import ConfigError
-from .common import write_json
+from ..base.config import ConfigError
+from ..base.jsonfile import write_json
 
 
 def add_parser(sub) -> None:
@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..analysis.nonlinearity import Settings, histograms, score
+    from ..analysis.nonlinearity import Settings, histograms
 
     seeds = tuple(range(args.seeds))
     if args.demo:
@@ -50,52 +50,16 @@ def run(args: argparse.Namespace) -> int:
         args.signal_lags = 0 if args.signal_lags is None else args.signal_lags
     if not args.file or not args.signal:
         raise ConfigError("give FILE --signal COLUMN, FILE --specimen, or --demo lanl-frame")
-    import csv
-
-    with open(args.file, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows:
-        raise ConfigError(f"{args.file}: no rows")
-    for col in (args.signal, args.input):
-        if col and col not in rows[0]:
-            raise ConfigError(f"{args.file}: no column '{col}' (columns: {', '.join(rows[0])})")
-    import numpy as np
-
-    def column(name: str) -> np.ndarray:
-        try:
-            return np.array([float(r[name]) for r in rows])
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{args.file}: column '{name}' holds a value that is not a number ({exc})") from exc
-
-    y = column(args.signal)
-    u = column(args.input) if args.input else None
-    keep = np.isfinite(y) & (np.isfinite(u) if u is not None else True)
-    y, u = y[keep], (u[keep] if u is not None else None)
-    from ..analysis import baselines
+    from ..analysis.records import score_csv
 
     settings = Settings(lags=args.lags, stride=args.stride, seeds=seeds, signal_lags=args.signal_lags, l2=args.l2)
-    try:
-        sc = score(y, u, settings)
-    except ValueError as exc:
-        raise ConfigError(f"{args.file}: {exc}") from exc
-    out = {"file": args.file, "signal": args.signal, "input": args.input, "samples": int(len(y)), **sc.as_dict()}
-    if args.reference:
-        with open(args.reference, newline="") as fh:
-            ref = np.array([float(r[args.signal]) for r in csv.DictReader(fh)])
-        out["ar5_residual_ratio"] = baselines.ar_residual_ratio(y, ref[np.isfinite(ref)])
-    if u is not None:
-        out["coherence_deficit"] = baselines.coherence_deficit(u, y, 1.0, (0.0, 0.5))
-    out["signal_lags"] = settings.own_lags
-    out["lags"], out["stride"] = settings.lags, settings.stride
-    if sc.validation_nmse > 0.5:
-        out["warning"] = (f"the network explains only {max(0.0, 1 - sc.validation_nmse):.0%} of the signal's held-out "
-                          "variance: it is mostly noise here, and a low grad_std says the model found no structure, "
-                          "linear or not")
+    out, sc = score_csv(args.file, args.signal, args.input, settings, args.reference)
+    if "warning" in out:
         print(f"warning: {out['warning']}", file=sys.stderr)
     if args.plots:
         Path(args.plots).mkdir(parents=True, exist_ok=True)
         histograms(sc, Path(args.plots) / f"gradients_{Path(args.file).stem}.png", Path(args.file).name)
     write_json(args.json, out)
     print(f"{args.file}: grad_std {sc.grad_std:.4f}, pooled over seeds {sc.grad_std_pooled:.4f}; held-out NMSE "
-          f"network {sc.validation_nmse:.2g}, linear {sc.linear_nmse:.2g} ({len(y)} samples)", file=sys.stderr)
+          f"network {sc.validation_nmse:.2g}, linear {sc.linear_nmse:.2g} ({out['samples']} samples)", file=sys.stderr)
     return 0

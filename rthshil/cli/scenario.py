@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..config import to_mapping
-from ..overrides import dump_toml
-from .common import add_scenario_args, scenario_from_args, write_json
+from ..base.config import to_mapping
+from ..base.jsonfile import write_json
+from ..model.overrides import dump_toml
+from .common import add_scenario_args, scenario_from_args
 
 
 def add_parser(sub) -> None:
@@ -30,7 +31,7 @@ def add_parser(sub) -> None:
 
 
 def reference(args: argparse.Namespace) -> int:
-    from ..reference import reference_solution
+    from ..model.reference import reference_solution
 
     sc = scenario_from_args(args)
     ref = reference_solution(sc, method=args.method, rtol=args.rtol)
@@ -42,7 +43,7 @@ def reference(args: argparse.Namespace) -> int:
 
 
 def accuracy(args: argparse.Namespace) -> int:
-    from ..accuracy import accuracy_report
+    from ..studies.accuracy import accuracy_report
 
     write_json(args.json, accuracy_report(scenario_from_args(args)))
     return 0

@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import positive, write_json
+from ..base.jsonfile import write_json
+from .common import positive
 
 
 def add_parser(sub) -> None:
@@ -25,8 +26,8 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..config import ConfigError
-    from ..study import CONFIGS, run_study, write_outputs
+    from ..base.config import ConfigError
+    from ..studies.study import CONFIGS, run_study, write_outputs
 
     positive("--trials", args.trials)
     positive("--seeds", args.seeds)
@@ -50,11 +51,13 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     study = run_study(out, args.trials, args.seeds, args.workers, configs, None if args.quiet else progress)
     if not args.only or "baseline" in args.only.split(","):
-        from ..study import symptoms
+        from ..studies.study import symptoms
 
         study["symptoms"] = symptoms(args.trials)  # what the paper saw, measured on the baseline
     if args.loopback_trials:
-        study["loopback"] = _loopback(configs, args.loopback_trials, out, args.quiet)
+        from ..lab.confirm import confirm_in_loopback
+
+        study["loopback"] = confirm_in_loopback(configs, args.loopback_trials, out, args.quiet)
     study["files"] = write_outputs(study, out)
     if args.json:
         write_json(args.json, study)
@@ -64,41 +67,3 @@ def run(args: argparse.Namespace) -> int:
     errors = sum(len(r["errors"]) for r in study["rows"]) + sum(1 for x in study.get("loopback", []) if x.get("fault"))
     print(f"study kuka-experiment -> {study['files']['markdown']}", file=sys.stderr)
     return 1 if errors else 0
-
-
-def _loopback(configs, trials: int, out: Path, quiet: bool) -> list[dict]:
-    """Baseline and best in the full loopback (server, emulator, sensor over UDP and CAN)."""
-    import asyncio
-
-    from ..loopback import LoopbackFault, run_loopback
-    from ..overrides import apply_overrides
-    from ..scenario import load_scenario
-    from ..study import SCENARIO
-    from ..trials import print_progress
-    from ..virtual import TransferSettings
-
-    rows = []
-    for c in configs:
-        if c.name not in ("baseline", "best"):
-            continue
-        sc = load_scenario(SCENARIO)
-        sc = apply_overrides(sc, c.changes) if c.changes else sc
-        tr = TransferSettings.of(sc, default_actuator="kr16")
-        print(f"-- loopback: {c.name}, {trials} trials (real time)", file=sys.stderr)
-        try:
-            result = asyncio.run(run_loopback(sc, tr.actuator, tr.pre_delay_s * 1e3, trials, tr.actuator_options,
-                                              record=str(out / f"loopback-{c.name}.csv"),
-                                              progress=None if quiet else print_progress,
-                                              post_delay_ms=tr.post_delay_s * 1e3, controller=tr.controller))
-        except LoopbackFault as exc:
-            rows.append({"name": c.name, "fault": str(exc)})
-            continue
-        d = result.as_dict()
-        learned = [t for t in d["trials"] if not t["repeated"]]
-        curve = [t["e_rms_rel"] if t.get("e_rms_rel_aligned") is None else t["e_rms_rel_aligned"] for t in learned]
-        rows.append({"name": c.name, "trials": len(learned), "e_rms_rel_first": curve[0], "e_rms_rel_last": curve[-1],
-                     "ratio": curve[0] / curve[-1] if curve[-1] > 0 else None,
-                     "npc_max_force_n": max(t["npc_max_force_n"] for t in learned),
-                     "contact_onset_error_ms": learned[-1].get("contact_onset_error_ms"),
-                     "late_packets": d["late_packets"], "fault": d["fault"], "e_rms_rel_curve": curve})
-    return rows

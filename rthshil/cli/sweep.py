@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import write_json
+from ..base.jsonfile import write_json
 
 
 def add_parser(sub) -> None:
@@ -20,8 +20,8 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..config import ConfigError
-    from ..sweep import load_grid, run_sweep
+    from ..base.config import ConfigError
+    from ..studies.sweep import load_grid, run_sweep
 
     if args.workers < 0:
         raise ConfigError(f"--workers must be zero (one per CPU) or more, got {args.workers}")

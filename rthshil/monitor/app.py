@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import asyncio
 import itertools
-import json
 import logging
 from importlib import resources
 
+from ..base.jsonfile import compact
 from . import wire
 from .http import HttpError, HttpServer, Request, Response
 from .replay import Replay
@@ -48,7 +48,7 @@ STATIC = {"/": ("index.html", "text/html; charset=utf-8"),
 
 
 def _sse(name: str, doc: object) -> bytes:
-    return f"event: {name}\ndata: {json.dumps(doc, allow_nan=False, separators=(',', ':'))}\n\n".encode()
+    return f"event: {name}\ndata: {compact(doc)}\n\n".encode()
 
 
 class _Client:

@@ -25,9 +25,9 @@ import time
 
 import numpy as np
 
+from ..control.trials import PHASE_CODES
 from ..rsi.listener import Listener
 from ..rsi.server import RsiServer
-from ..trials import PHASE_CODES
 from . import wire
 from .token import same_token
 
@@ -65,7 +65,7 @@ class MonitorFeed(Listener):
         self._stop_sent = False
         self._meta_at = -math.inf
         self.task = server.task
-        self.cycle_s = server.cycle_s
+        self.cycle_s = server.period.cycle_s  # the command period, the task's too
 
     # -- sending ------------------------------------------------------------------------------------
     def _send(self, datagram: bytes) -> None:
@@ -80,13 +80,11 @@ class MonitorFeed(Listener):
         return self.seq + 1
 
     def _meta(self) -> None:
-        driver = getattr(self.task, "driver", None)
-        period = getattr(getattr(self.task, "scenario", None), "solver", None)
-        period_s = period.command_period_s if period is not None else self.cycle_s
+        progress = self.task.progress()
         z_ref, f_ref = self.reference if self.reference is not None else (None, None)
-        self._send(wire.meta(self._next_seq(), self.scenario or self.task.name, period_s,
-                             driver.trials if driver is not None else 0,
-                             driver.loop.cycles if driver is not None else 0, z_ref, f_ref))
+        self._send(wire.meta(self._next_seq(), self.scenario or self.task.name, self.cycle_s,
+                             progress.trials if progress is not None else 0,
+                             progress.cycles_per_trial if progress is not None else 0, z_ref, f_ref))
 
     def on_rows(self, rows: np.ndarray) -> None:
         for i in range(0, len(rows), wire.MAX_ROWS):
@@ -103,7 +101,7 @@ class MonitorFeed(Listener):
         self._actions()
 
     def _trials(self) -> None:
-        results = getattr(self.task, "results", ())
+        results = self.task.results
         while self._trials_sent < len(results):
             r = results[self._trials_sent]
             self._trials_sent += 1
@@ -174,20 +172,17 @@ class MonitorFeed(Listener):
             "repeated_trials": t.get("repeated_trials", math.nan),
             "force_age_p99_us": t.get("force_age_us", {}).get("p99_us", math.nan),
         }
-        driver = getattr(task, "driver", None)
-        if driver is not None:
-            values |= {"phase": PHASE_CODES[driver.phase], "trial": driver.trial, "trials": driver.trials,
-                       "held": float(driver.held), "invalid_force_samples": driver.invalid_force_samples}
-        sensor = getattr(task, "sensor", None)
-        if sensor is not None:
-            counters = sensor.summary()
-            for name in ("replies", "timeouts", "errors", "saturated", "status_errors", "stuck_gauge"):
-                if isinstance(counters.get(name), (int, float)):
-                    values[f"sensor_{name}"] = counters[name]
-            latest = getattr(sensor, "latest", None)
-            if latest is not None:
-                values["sensor_status_word"] = getattr(latest, "status", math.nan)
-                values["sensor_flags"] = getattr(latest, "flags", math.nan)
+        progress = task.progress()
+        if progress is not None:
+            values |= {"phase": PHASE_CODES[progress.phase], "trial": progress.trial, "trials": progress.trials,
+                       "held": float(progress.held), "invalid_force_samples": progress.invalid_force_samples}
+        sensor = task.sensor_status()
+        for name in ("replies", "timeouts", "errors", "saturated", "status_errors", "stuck_gauge"):
+            if name in sensor:
+                values[f"sensor_{name}"] = sensor[name]
+        if "status_word" in sensor:
+            values["sensor_status_word"] = sensor["status_word"]
+            values["sensor_flags"] = sensor["flags"]
         return wire.status(self._next_seq(), values, wire.latency_bins(server.latency.counts))
 
     def stop(self) -> None:

@@ -30,6 +30,8 @@ from http import HTTPStatus
 from typing import AsyncIterator, Awaitable, Callable
 from urllib.parse import parse_qs, urlsplit
 
+from ..base.jsonfile import dumps
+
 log = logging.getLogger("rthshil.monitor.http")
 
 MAX_HEAD = 8192
@@ -79,7 +81,7 @@ class Response:
 
     @classmethod
     def json(cls, doc: object, status: int = 200) -> "Response":
-        return cls(status, json.dumps(doc, allow_nan=False).encode())
+        return cls(status, dumps(doc).encode())
 
 
 Handler = Callable[[Request], Awaitable[Response]]

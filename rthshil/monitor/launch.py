@@ -24,10 +24,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
-from ..config import ConfigError
-from ..hostport import parse_host_port
+from ..base.config import ConfigError
+from ..base.hostport import parse_host_port
 from .feed import MonitorFeed
 from .token import new_token, write_token
 
@@ -52,18 +50,6 @@ def check_listen(listen: str, allow_remote: bool, option: str = "--monitor",
                           f"{flag} (the page is then visible on that network; actions still "
                           "need the token)")
     return host, port
-
-
-def reference_at_command_period(scenario) -> tuple[np.ndarray, np.ndarray] | None:
-    """The trial's reference z_ref (m), F_ref (N) at the command period, or None if it fails."""
-    from ..refcache import cached_reference
-
-    try:
-        ref = cached_reference(scenario)
-    except Exception:  # a scenario the reference cannot integrate: the page just has none
-        return None
-    every = scenario.solver.command_every
-    return ref.z[::every], ref.force[::every]
 
 
 class MonitorLauncher:

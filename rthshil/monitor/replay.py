@@ -23,10 +23,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import ConfigError
-from ..record import (COL, COLUMNS, FLAG_CLIPPED, FLAG_GAP, FLAG_HELD, FLAG_OPERATOR, FLAG_STALE, FLAG_STOP,
-                      TRIAL_PHASE, read_record)
-from ..stats import Histogram
+from ..base.config import ConfigError
+from ..base.stats import Histogram
+from ..control.record import (
+    COL,
+    COLUMNS,
+    FLAG_CLIPPED,
+    FLAG_GAP,
+    FLAG_HELD,
+    FLAG_OPERATOR,
+    FLAG_STALE,
+    FLAG_STOP,
+    TRIAL_PHASE,
+    read_record,
+)
 from . import wire
 from .state import MonitorState, page_columns
 
@@ -123,7 +133,7 @@ class Replay:
         self.state = MonitorState("replay")
         self.state.ended = True
         if scenario is not None:
-            from ..refcache import cached_reference
+            from ..model.refcache import cached_reference
 
             ref = cached_reference(scenario)
             every = scenario.solver.command_every

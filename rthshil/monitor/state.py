@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..record import COL
+from ..control.record import COL
 from . import wire
 
 WINDOW_S = 30.0  # rows kept for a page that connects (or reconnects) mid-run

@@ -10,7 +10,7 @@ import secrets
 import tempfile
 from pathlib import Path
 
-from ..config import ConfigError
+from ..base.config import ConfigError
 
 
 def new_token() -> str:

@@ -1,16 +1,16 @@
-"""KUKA RSI: Ethernet config, codec, the server and its tasks, the runner and its listeners."""
+"""The RSI server side: the server and its parts, its tasks, the runner and its listeners, the force
+source, the cell's settings and ``rthshil doctor`` (the protocol itself is :mod:`rthshil.protocol`)."""
 
-from .._lazy import lazy_exports
+from ..base.lazy import lazy_exports
 
 _EXPORTS = {
-    "EthernetConfig": ".ethernet", "load_ethernet_config": ".ethernet",
-    "RobDecoder": ".codec", "SenEncoder": ".codec", "Rejected": ".codec",
-    "RsiServer": ".server", "Limits": ".server",
-    "ServerRunner": ".runner", "Listener": ".listener", "Recorder": ".recorder",
-    "HoldTask": ".tasks", "SineTask": ".tasks", "SineSettings": ".tasks", "RthsTask": ".tasks",
-    "ForceChannel": ".tasks", "Task": ".tasks",
+    "EthernetConfig": "..protocol.ethernet", "load_ethernet_config": "..protocol.ethernet",
+    "RobDecoder": "..protocol.codec", "SenEncoder": "..protocol.codec", "Rejected": "..protocol.codec",
+    "CYCLES_MS": "..protocol.cycle",
+    "RsiServer": ".server", "ServerRunner": ".runner", "Listener": ".listener", "Recorder": ".listener",
+    "HoldTask": ".tasks", "SineTask": ".tasks", "Task": ".tasks", "RthsTask": ".rths",
+    "Limits": ".settings", "SineSettings": ".settings", "ForceChannel": ".settings",
     "ServeConfig": ".settings", "load_serve_config": ".settings",
-    "CYCLES_MS": ".cycle",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__ = lazy_exports(__name__, _EXPORTS)

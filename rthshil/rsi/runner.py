@@ -20,7 +20,7 @@ import socket
 import time
 from typing import Callable, Iterable
 
-from ..config import ConfigError
+from ..base.config import ConfigError
 from .listener import Listener
 from .server import RsiServer
 
@@ -47,9 +47,6 @@ class ServerRunner:
         self._interrupt = asyncio.Event()
         self.handle_signals = handle_signals  # SIGINT/SIGTERM end the run with a summary, from start() on
         self._signals: list[int] = []
-
-    def add_listener(self, listener: Listener) -> None:
-        self.listeners.append(listener)
 
     async def start(self) -> int:
         """Bind the endpoint (port 0: an ephemeral one); returns the port. A port in use or an
@@ -181,7 +178,7 @@ class ServerRunner:
         self.server.thaw()
         self._drain()
         for listener in list(self.listeners):
-            self._call(listener, "stop")
+            self._call(listener, "stop", listener.stop)
         self.listeners.clear()
 
     def summary(self) -> dict:
@@ -194,7 +191,7 @@ class ServerRunner:
         frozen for the run (no pause on the hot path), so reference cycles made since (asyncio's,
         the sensor driver's) would otherwise pile up; a young-generation pass over one second's
         objects takes well under a millisecond (``gc_young_max_us`` in the summary)."""
-        if self.server._gc_frozen:
+        if self.server.gc_frozen:
             t0 = time.perf_counter_ns()
             gc.collect(0)
             us = (time.perf_counter_ns() - t0) // 1000
@@ -204,15 +201,15 @@ class ServerRunner:
         rows = self.server.ring.drain()
         if len(rows):
             for listener in list(self.listeners):
-                self._call(listener, "on_rows", rows)
+                self._call(listener, "on_rows", lambda: listener.on_rows(rows))
         for listener in list(self.listeners):
-            self._call(listener, "on_tick")
+            self._call(listener, "on_tick", listener.on_tick)
 
     def _status(self, seen: int) -> int:
         server = self.server
         status = server.summary()
         for listener in list(self.listeners):
-            self._call(listener, "on_second", status)
+            self._call(listener, "on_second", lambda: listener.on_second(status))
         if self.status_log:
             c = server.counters
             log.info("cycles %d (+%d/s), rejected %d, foreign %d, gaps %d, robot late %d, clipped %d, "
@@ -222,13 +219,14 @@ class ServerRunner:
                      f"; {status['link_hint']}" if status["link_hint"] else "")
         return server.counters.datagrams
 
-    def _call(self, listener: Listener, method: str, *args) -> None:
+    def _call(self, listener: Listener, method: str, call: Callable[[], None]) -> None:
+        """``call()`` (``listener``'s ``method``); one that raises is counted, stopped and detached."""
         try:
-            getattr(listener, method)(*args)
+            call()
         except Exception as exc:  # a listener must not end the run: count it and detach it
             self.listener_errors += 1
             log.error("listener %s failed in %s: %r; detached", type(listener).__name__, method, exc)
             if listener in self.listeners:
                 self.listeners.remove(listener)
                 if method != "stop":
-                    self._call(listener, "stop")
+                    self._call(listener, "stop", listener.stop)

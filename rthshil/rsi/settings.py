@@ -7,14 +7,115 @@ to the TOML file's own folder, so a copied folder works where it lands.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..config import ConfigError, from_mapping, load_toml
-from ..forcesource import VENDORS, SensorSpec
-from .cycle import DEFAULT_CYCLE_MS, check_cycle_ms
-from .server import Limits
-from .tasks import ForceChannel, SineSettings
+from ..base.config import ConfigError, from_mapping, load_toml
+from ..model.period import CommandPeriod
+from ..protocol.cycle import DEFAULT_CYCLE_MS, check_cycle_ms, rsi_period
+from .forcesource import VENDORS, SensorSpec
+
+JOINTS = ("A1", "A2", "A3", "A4", "A5", "A6")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds on the correction sent (mm, deg), and on what the robot may plausibly report.
+
+    The correction is bounded absolutely (from the RSI_ON pose) and per cycle against the
+    correction the robot reports it has applied (``RSol`` minus its value at RSI_ON; the
+    server's own last reply where the robot sends no RSol). A reported pose (``RIst``) further
+    than ``workspace_mm`` from the RSI_ON pose, or moved faster than ``max_speed_mm_s`` (a KR16
+    moves its flange at most about 2 m/s), is rejected and counted, and a trial that had one is
+    never learned from. Every value is checked when loaded.
+    """
+
+    max_translation_mm: float = 50.0
+    max_rotation_deg: float = 5.0
+    max_step_mm: float = 0.5  # per cycle: 125 mm/s at 4 ms
+    max_step_deg: float = 0.05
+    workspace_mm: float = 100.0
+    max_speed_mm_s: float = 2000.0
+    max_axis_deg: float = 10.0  # axis corrections (AK): absolute, per axis, from the angles at RSI_ON
+    max_axis_step_deg: float = 0.1  # per cycle: 25 deg/s at 4 ms
+    max_catch_up_cycles: int = 25  # an IPOC gap of more cycles is not integrated through
+
+    def __post_init__(self) -> None:
+        for name in ("max_translation_mm", "max_rotation_deg", "max_step_mm", "max_step_deg", "workspace_mm",
+                     "max_speed_mm_s", "max_axis_deg", "max_axis_step_deg"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"'limits.{name}' must be a positive number, got {v!r}")
+        if self.max_step_mm > self.max_translation_mm:
+            raise ConfigError(f"'limits.max_step_mm' ({self.max_step_mm:g}) must not exceed "
+                              f"'limits.max_translation_mm' ({self.max_translation_mm:g})")
+        if self.max_step_deg > self.max_rotation_deg:
+            raise ConfigError(f"'limits.max_step_deg' ({self.max_step_deg:g}) must not exceed "
+                              f"'limits.max_rotation_deg' ({self.max_rotation_deg:g})")
+        if self.max_axis_step_deg > self.max_axis_deg:
+            raise ConfigError(f"'limits.max_axis_step_deg' ({self.max_axis_step_deg:g}) must not exceed "
+                              f"'limits.max_axis_deg' ({self.max_axis_deg:g})")
+        if self.workspace_mm < self.max_translation_mm:
+            raise ConfigError(f"'limits.workspace_mm' ({self.workspace_mm:g}) must be at least "
+                              f"'limits.max_translation_mm' ({self.max_translation_mm:g})")
+        if not 1 <= self.max_catch_up_cycles <= 1000:
+            raise ConfigError(f"'limits.max_catch_up_cycles' must be 1..1000, got {self.max_catch_up_cycles}")
+
+
+@dataclass(frozen=True)
+class ForceChannel:
+    """How the sensor's wrench becomes the interface force F' (N, positive pulling down).
+
+    ``F' = sign * wrench[component] + offset_n``. Tare the sensor with the specimen hanging
+    free and set ``offset_n`` to its weight (m_exp g), or tare with nothing attached.
+
+    Each 1 kHz step takes the newest valid sample at or before its instant. One older than
+    ``stale_after_s`` is counted as stale (the last force is held). When the newest valid force
+    is older than ``fault_after_s`` the trial is spoiled: it is aborted (never learned from),
+    the robot returns to the start and the trial is run again, up to ``max_repeats`` times in a
+    campaign (a host that was busy for a moment); one more, and the task faults and the robot is
+    stopped (a dead or failing sensor).
+    """
+
+    component: int = 2
+    sign: float = 1.0
+    offset_n: float = 0.0
+    stale_after_s: float = 0.0025
+    fault_after_s: float = 0.05
+    max_repeats: int = 3
+
+    def __post_init__(self) -> None:
+        if self.component not in range(6):
+            raise ConfigError(f"force.component must be 0..5 (Fx Fy Fz Tx Ty Tz), got {self.component}")
+        if not 0 < self.stale_after_s <= self.fault_after_s:
+            raise ConfigError("force.stale_after_s must be positive and at most force.fault_after_s")
+        if self.max_repeats < 0:
+            raise ConfigError(f"force.max_repeats must be zero or more, got {self.max_repeats}")
+
+
+@dataclass(frozen=True)
+class SineSettings:
+    """Amplitude (mm) and frequency (Hz) per axis X, Y, Z; faded in and out over ``ramp_s``.
+
+    With ``axes`` (``["A1"]``, ...) the sine runs in joint space instead, through axis
+    corrections (``AK``): ``amplitude_deg`` at ``axis_frequency_hz`` on each axis named.
+    """
+
+    amplitude_mm: tuple[float, float, float] = (5.0, 5.0, 5.0)
+    frequency_hz: tuple[float, float, float] = (0.5, 0.7, 1.0)
+    duration_s: float = 90.0
+    ramp_s: float = 1.0
+    axes: tuple[str, ...] = ()
+    amplitude_deg: float = 1.0
+    axis_frequency_hz: float = 0.5
+
+    def __post_init__(self) -> None:
+        bad = [a for a in self.axes if a not in JOINTS]
+        if bad:
+            raise ConfigError(f"sine.axes: {', '.join(bad)} (axes are {', '.join(JOINTS)})")
+        if not self.duration_s > 0 or self.ramp_s < 0:
+            raise ConfigError("sine.duration_s must be positive and sine.ramp_s zero or more")
 
 
 @dataclass(frozen=True)
@@ -37,6 +138,11 @@ class ServerSection:
         check_cycle_ms(self.cycle_ms, "server.cycle_ms")
         if not self.watchdog_ms > 0:
             raise ConfigError(f"'server.watchdog_ms' must be positive, got {self.watchdog_ms}")
+
+    @property
+    def period(self) -> CommandPeriod:
+        """The command period of every task of this cell: the RSI cycle."""
+        return rsi_period(self.cycle_ms, "server.cycle_ms")
 
 
 @dataclass(frozen=True)

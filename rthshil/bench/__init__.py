@@ -1,0 +1,1 @@
+"""Benchmarks: every ``rthshil bench`` command, each printing JSON (speed, latency, memory)."""

@@ -1,0 +1,200 @@
+"""The fully emulated RTHS experiment: server, emulator and sensor in one process.
+
+``rthshil loopback`` joins three real components over real transports:
+
+* the RSI server (:class:`~rthshil.rsi.server.RsiServer`, run by the one
+  :class:`~rthshil.rsi.runner.ServerRunner`) with the ``rths`` task, the force from an
+  :class:`ftsensor.FTSensor` driver;
+* the KR C4 emulator (:class:`rsi_emulator.emulator.Emulator`) with its cell: the core's plant
+  (pre-delay, robot model, specimen, post-delay), whose force feeds an
+  :class:`ftsensor.SimulatedSensor`;
+* RSI as UDP datagrams on 127.0.0.1 every cycle (4 or 12 ms), CAN on python-can's virtual bus
+  at 1 kHz.
+
+The physics is the core's, as in ``rthshil virtual``: the same trial driver, hybrid loop,
+plant and specimen; the loopback only adds real timing (asyncio scheduling, sensor polling
+phase, UDP). As a real lab does, the sensor is tared with the specimen hanging at rest and its
+weight is added back (``offset_n = m_exp g``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import can
+import numpy as np
+
+from ftsensor import FTSensor, SimulatedSensor
+from rsi_emulator.emulator import Emulator, EmulatorSettings
+
+from ..base.config import ConfigError
+from ..control.record import RecordWriter
+from ..model.period import DEFAULT_PERIOD, CommandPeriod
+from ..model.refcache import cached_reference
+from ..model.scenario import Scenario
+from ..protocol.ethernet import default_config_path, load_ethernet_config
+from ..rsi.listener import Listener
+from ..rsi.rths import RthsTask
+from ..rsi.runner import ServerRunner
+from ..rsi.server import RsiServer
+from ..rsi.settings import ForceChannel
+from ..studies.virtual import CampaignResult
+from ..transfer.registry import actuator_kind
+from ..transfer.settings import TransferSettings
+
+_channels = itertools.count()
+
+
+class LoopbackFault(RuntimeError):
+    """The loopback could not run a trial (said in one line by the CLI); :attr:`summary` is what
+    the run's parts reported (the CLI's JSON)."""
+
+    summary: dict | None = None
+
+
+@dataclass
+class LoopbackResult:
+    campaign: CampaignResult
+    late_per_trial: list[int]
+    latency_p99_per_trial_us: list[float]
+    server: dict
+    emulator: dict
+    sensor: dict
+    cycle_ms: float = DEFAULT_PERIOD.cycle_ms
+
+    def as_dict(self) -> dict:
+        out = self.campaign.as_dict()
+        for t, late, p99 in zip(out["trials"], self.late_per_trial, self.latency_p99_per_trial_us):
+            t["late_packets"] = late
+            t["reply_latency_p99_us"] = p99
+        em = self.emulator
+        out.update({
+            "mode": "loopback",
+            "cycle_ms": self.cycle_ms,
+            "late_packets": em["counters"]["late"],
+            "rsi_timeouts": int("RSITimeout" in (em.get("stop") or "")),
+            "latency": self.server["latency"],
+            "server": self.server,
+            "emulator": em,
+            "sensor": self.sensor,
+        })
+        return out
+
+
+class TrialMarks(Listener):
+    """Late packets and reply p99 per trial, marked when each trial's result appears."""
+
+    def __init__(self, task: RthsTask, server: RsiServer, emulator: Emulator, progress=None):
+        self.task, self.server, self.emulator, self.progress = task, server, emulator, progress
+        self.late: list[int] = []
+        self.p99_us: list[float] = []
+        self._late0 = 0
+        self._hist0 = server.latency.snapshot()
+
+    def on_rows(self, rows: np.ndarray) -> None:
+        results = self.task.results
+        while len(self.late) < len(results):
+            late = self.emulator.counters["late"]
+            self.late.append(late - self._late0)
+            self.p99_us.append(self.server.latency.since(self._hist0).percentiles((99,)).get("p99_us", np.nan))
+            self._late0, self._hist0 = late, self.server.latency.snapshot()
+            if self.progress:
+                r = results[len(self.late) - 1]
+                self.progress(r, extra=f"  late {self.late[-1]}  reply p99 {self.p99_us[-1]:.0f} us")
+
+
+# The loopback runs on a laptop, not a real-time host: the force-age rule is sized to what such a
+# host shows (README, "A main job that survives a loaded laptop"): a sample 150 ms old spoils the
+# trial, which is aborted and run again, up to a fifth of the campaign's trials (at least 3).
+LOOPBACK_FORCE_FAULT_S = 0.15
+
+
+def loopback_transfer(scenario: Scenario, actuator: str | None, delay_s: float | None, motion_model: str | None,
+                      period: CommandPeriod, space: str = "cartesian") -> TransferSettings:
+    """The emulated transfer system of a loopback: the scenario's ``[transfer]`` with what the
+    command line gives instead (default actuator: the KR16), checked against the cycle."""
+    transfer = TransferSettings.of(scenario, actuator, delay_s, motion_model, default_actuator="kr16")
+    if not transfer.pre_delay_s >= period.cycle_s:
+        raise ConfigError(f"the pre-processing delay (--delay-ms) must be at least one cycle ({period.cycle_ms:g} ms): "
+                          f"the controller uses a reply at its next cycle, got {transfer.pre_delay_s * 1e3:g}")
+    if space == "axis" and not actuator_kind(transfer.actuator).arm:
+        raise ConfigError(f"--space axis moves joints: --actuator {transfer.actuator} has none (use kr16 or irb120)")
+    return transfer
+
+
+async def run_loopback(scenario: Scenario, transfer: TransferSettings, trials: int = 20,
+                       period: CommandPeriod = DEFAULT_PERIOD, record: str | None = None, settle_s: float = 0.5,
+                       return_s: float = 1.0, progress=None, timeout: int = 100, force: ForceChannel | None = None,
+                       monitor: Callable[[RsiServer, Emulator], Listener] | None = None,
+                       space: str = "cartesian") -> LoopbackResult:
+    """Trials of ``scenario`` on the emulated ``transfer`` system (its actuator, its delays each side
+    and the KR C4's imperfections) at the command ``period`` (the RSI cycle).
+
+    ``monitor(server, emulator)`` builds one more listener (``rthshil bench soak``'s).
+    ``space="axis"``: the link carries axis corrections (AK), the PC turns the interface's
+    command into joint offsets by the arm's inverse kinematics, the emulator moves the joints."""
+    controller = transfer.controller
+    eth = load_ethernet_config(default_config_path(space))
+    channel = f"rthshil-loopback-{next(_channels)}"
+    bus, dev_bus = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
+    sensor = FTSensor(bus)
+    force = force or ForceChannel(component=2, offset_n=scenario.static_interface_force_n,
+                                  fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=max(3, trials // 5))
+    task = RthsTask(scenario, sensor, trials, settle_s, return_s, force, period=period, space=space,
+                    arm=transfer.actuator)
+    emu = Emulator(eth, EmulatorSettings(server=("127.0.0.1", 0), actuator=transfer.actuator,
+                                         actuator_options=transfer.actuator_options,
+                                         pre_delay_s=transfer.pre_delay_s, post_delay_s=transfer.post_delay_s,
+                                         timeout=timeout, period=period, controller=controller,
+                                         seed=controller.seed + 1, loss=controller.datagram_loss),
+                   task.scenario, status_stream=None)
+    sim = SimulatedSensor(dev_bus, wrench=emu.wrench)
+    sim.start()
+    t_wall = time.perf_counter()
+    emu_task: asyncio.Task | None = None
+    runner: ServerRunner | None = None
+    try:
+        await sensor.start()
+        await sensor.tare(100)
+        server = RsiServer(eth, task, "127.0.0.1", period=period)
+        marks = TrialMarks(task, server, emu, progress)
+        listeners = [marks] + ([RecordWriter(record)] if record else []) + ([monitor(server, emu)] if monitor else [])
+        runner = ServerRunner(server, "127.0.0.1", 0, listeners, status_log=False)
+        port = await runner.start()
+        emu_task = asyncio.create_task(emu.run(("127.0.0.1", port)))
+        server_summary = await runner.run(stop_when=lambda: task.fault is not None or emu_task.done(),
+                                          stop_grace_s=0.1)
+        emu.stop_requested = True
+        emu_summary = await emu_task
+    finally:
+        if emu_task is not None and not emu_task.done():
+            emu_task.cancel()
+        if runner is not None:
+            runner.close()
+        await sensor.stop()
+        sim.stop()
+        bus.shutdown()
+        dev_bus.shutdown()
+    driver = task.driver
+    if driver.first_record is None or driver.last_record is None:
+        fault = LoopbackFault(f"the loopback ran no trial: {task.fault or server.fault or emu_summary.get('stop')}")
+        fault.summary = {"mode": "loopback", "fault": str(fault), "trials": [], "server": server_summary,
+                         "emulator": emu_summary, "sensor": sensor.summary()}
+        raise fault
+    ref = cached_reference(task.scenario) if task.scenario.numerical.opensees is None else None
+    campaign = CampaignResult(
+        scenario.name, transfer,
+        list(driver.results), driver.last_record, driver.first_record, ref,
+        simulated_s=sum(r.simulated_s for r in driver.results),
+        wall_s=time.perf_counter() - t_wall, diverged=any(not (r.stable or r.repeated) for r in driver.results),
+        fault=task.fault or server.fault, compensator=driver.loop.compensator.summary(),
+        ilc_decisions=None if driver.loop.tuner is None else list(driver.loop.tuner.decisions))
+    return LoopbackResult(campaign, marks.late, marks.p99_us, server_summary, emu_summary, sensor.summary(),
+                          period.cycle_ms)
+
+
+__all__ = ["LoopbackFault", "LoopbackResult", "run_loopback"]

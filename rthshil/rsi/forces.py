@@ -1,0 +1,64 @@
+"""The force of each 1 ms step from the sensor's samples, and the rule on their age (no I/O here:
+the sensor is a :class:`~rthshil.rsi.forcesource.ForceSource` that never blocks).
+
+Why the PC clock: the sensor's samples carry the PC's monotonic time, and the robot's IPOC clock
+is not synchronised with it. The steps of a datagram are therefore placed on the PC clock,
+backwards from the datagram's arrival (the PC instant nearest to the robot's measurement, later
+by the one-way latency, about 0.1 ms on a direct link): the last step starts ``dt`` before the
+arrival. The robot's clock (IPOC) counts the steps, the PC's clock picks their force samples.
+
+Each step takes the newest valid sample at or before its instant. One older than
+``stale_after_s`` is counted as stale (the last force is held). When the newest valid force is
+older than ``fault_after_s`` the trial is spoiled (:attr:`ForceSteps.spoiled` says why); what
+follows from that is the task's rule (:class:`~rthshil.rsi.rths.RthsTask`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..base.stats import Histogram
+from .forcesource import ForceSource
+from .settings import ForceChannel
+
+
+class ForceSteps:
+    """F' (N, positive pulling down) of each integrator step since the last datagram."""
+
+    def __init__(self, sensor: ForceSource, channel: ForceChannel, dt_s: float, steps_per_cycle: int,
+                 start_force_n: float):
+        self.sensor = sensor
+        self.channel = channel
+        self.dt = dt_s
+        self.per_cycle = steps_per_cycle
+        self.last_force = start_force_n
+        self.spoiled: str | None = None  # set when a sample was older than fault_after_s
+        self.age = Histogram(100_000)  # age (us) of the force sample each step used (last bin: >= 100 ms)
+        self._forces: list[float] = []
+
+    def ready(self, t_arrival: float) -> bool:
+        """The sensor delivers: a valid sample no older than ``stale_after_s`` at ``t_arrival``."""
+        s = self.sensor.valid_sample_at(t_arrival)
+        return s is not None and t_arrival - s.t <= self.channel.stale_after_s
+
+    def samples(self, cycles: int, t_arrival: float) -> tuple[list[float], int]:
+        """The forces of the ``cycles`` command periods before ``t_arrival`` (a list reused by the
+        next call), and how many of them were stale."""
+        n = cycles * self.per_cycle
+        forces = self._forces
+        forces.clear()
+        fc, dt = self.channel, self.dt
+        invalid = 0
+        for i in range(n):
+            t_i = t_arrival - (n - i) * dt
+            s = self.sensor.valid_sample_at(t_i)
+            age = t_i - s.t if s is not None else math.inf
+            self.age.add(round(age * 1e6) if age < 0.1 else 99_999)
+            if age > fc.stale_after_s:
+                invalid += 1
+                if age > fc.fault_after_s and self.spoiled is None:
+                    self.spoiled = f"force sensor: no valid force for {age * 1e3:.0f} ms"
+            if s is not None:
+                self.last_force = fc.sign * s.wrench[fc.component] + fc.offset_n
+            forces.append(self.last_force)
+        return forces, invalid

@@ -1,0 +1,191 @@
+"""``rths``: the hybrid experiment over RSI, trial after trial, the force from a sensor.
+
+The core's :class:`~rthshil.control.trials.TrialDriver` (the same as the virtual experiment's)
+runs per trial ``settle`` (zero correction, the robot at rest at the start pose), ``trial`` (one
+period of the scenario through the hybrid loop, the robot's Z at the trial's first cycle taken as
+the start, the force of each 1 ms step from the sensor's sample of that instant,
+:mod:`rthshil.rsi.forces`), ``return`` (the correction ramped back to zero; Eq. 1 was applied at
+the trial's end), then the next trial, and ``done`` (zero correction). The command period is the
+robot's cycle (:class:`~rthshil.model.period.CommandPeriod`): 4 integrator steps per datagram at
+4 ms, 12 at 12 ms.
+
+A trial starts only when the sensor delivers. A trial the host spoils (a force sample older than
+``fault_after_s``) is aborted, never learned from, and run again, up to ``max_repeats`` times in
+a campaign; one more, and the task faults and the robot is stopped (a dead or failing sensor).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Sequence
+
+from ..control.hybrid import HybridLoop
+from ..control.trials import PHASE_CODES, TrialDriver, TrialResult
+from ..model.period import DEFAULT_PERIOD, CommandPeriod
+from ..model.scenario import Scenario, at_command_period
+from ..protocol.codec import RobMessage
+from .axis import AxisCorrection
+from .forces import ForceSteps
+from .forcesource import ForceSource
+from .settings import JOINTS, ForceChannel
+from .tasks import NAN, NO_ROW, ZERO, Progress
+
+log = logging.getLogger("rthshil.task")
+
+
+class RthsTask:
+    """The hybrid experiment over RSI: trials of ILC + NPC + P, force from a sensor driver.
+
+    ``sensor`` is a :class:`~rthshil.rsi.forcesource.ForceSource` (an :class:`ftsensor.FTSensor`).
+    ``period`` is the robot's cycle, which sets the command period of the scenario. With
+    ``space = "axis"`` the interface's Z command becomes joint offsets on the PC (AK).
+    """
+
+    name = "rths"
+    needs: tuple[str, ...] = ("RKorr.Z",)  # the interface moves along the Base frame's Z
+    AXIS_NEEDS = tuple(f"AK.{a}" for a in JOINTS)
+
+    def __init__(self, scenario: Scenario, sensor: ForceSource, trials: int = 20, settle_s: float = 1.0,
+                 return_s: float = 2.0, force: ForceChannel = ForceChannel(), command_limit_m: float = 0.05,
+                 period: CommandPeriod = DEFAULT_PERIOD, space: str = "cartesian", arm: str = "kr16"):
+        if space not in ("cartesian", "axis"):
+            raise ValueError(f"correction space must be cartesian or axis, got {space!r}")
+        self.space, self.arm = space, arm
+        if space == "axis":
+            self.needs = self.AXIS_NEEDS
+        self.axis = AxisCorrection(arm) if space == "axis" else None
+        self.period = period
+        self.scenario = at_command_period(scenario, period)
+        self.sensor = sensor
+        self.force = force
+        self.loop = HybridLoop(self.scenario, command_limit_m=command_limit_m)
+        self.driver = TrialDriver(self.loop, trials, settle_cycles=period.cycles(settle_s),
+                                  return_cycles=period.cycles(return_s), divergence_limit_m=command_limit_m)
+        self.dt = self.scenario.solver.dt_s
+        self.z0 = self.loop.z0
+        self.fault: str | None = None
+        self.forces = ForceSteps(sensor, force, self.dt, period.steps, self.scenario.static_interface_force_n)
+        self._row: tuple[float, ...] = NO_ROW
+        self.spoiled_trials = 0  # trials the host spoiled (a stale sensor): counted against max_repeats
+
+    def _spoil(self, reason: str) -> None:
+        """Abort the trial the host spoiled and run it again; past ``max_repeats``, a fault."""
+        driver = self.driver
+        if self.spoiled_trials >= self.force.max_repeats:
+            self.fault = f"{reason} (trial {driver.trial}; {self.spoiled_trials} trials repeated already)"
+            driver.abort_trial(reason)
+            driver.stop()
+        else:
+            self.spoiled_trials += 1
+            log.warning("trial %d spoiled: %s; aborted, not learned from, run again", driver.trial, reason)
+            driver.abort_trial(reason, repeat=True)
+
+    # -- an operator's actions (from the monitor, on the housekeeping side) ----------------------
+    def operator_abort(self) -> tuple[bool, str]:
+        """Abort the present trial: not learned from, the robot returns to the start, the trial
+        is run again."""
+        driver = self.driver
+        if driver.phase != "trial":
+            return False, f"no trial running (phase {driver.phase}): nothing to abort"
+        n = driver.trial
+        driver.abort_trial("aborted by the operator", repeat=True)
+        return True, f"trial {n} aborted, not learned from; it runs again after the return"
+
+    def operator_stop(self) -> None:
+        """The operator stopped the robot: a trial running is aborted (not learned from), and the
+        campaign ends there."""
+        self.driver.abort_trial("stopped by the operator")
+        self.driver.stop()
+
+    def operator_hold(self, held: bool) -> tuple[bool, str]:
+        """Hold the campaign before its next trial (a trial running ends first), or release it."""
+        self.driver.held = held
+        if held:
+            return True, ("held: the next trial waits at the start pose until released"
+                          + (f" (trial {self.driver.trial} runs to its end first)" if self.phase == "trial" else ""))
+        return True, "released: the next trial starts after its settle"
+
+    # -- what the server and the monitor read ------------------------------------------------------
+    @property
+    def phase(self) -> str:
+        return self.driver.phase
+
+    @property
+    def finished(self) -> bool:
+        return self.driver.finished
+
+    @property
+    def results(self) -> Sequence[TrialResult]:
+        return self.driver.results
+
+    def progress(self) -> Progress:
+        d = self.driver
+        return Progress(d.phase, d.trial, d.trials, self.loop.cycles, d.held, d.invalid_force_samples)
+
+    def sensor_status(self) -> dict[str, float]:
+        out = {k: v for k, v in self.sensor.summary().items() if isinstance(v, (int, float))}
+        latest = self.sensor.latest
+        if latest is not None:
+            out["status_word"], out["flags"] = latest.status, latest.flags
+        return out
+
+    # -- the cycle ---------------------------------------------------------------------------------
+    def on_cycle(self, msg: RobMessage, t_robot: float, cycles: int, t_arrival: float) -> tuple[float, ...]:
+        pose = msg.pose("RIst")
+        driver = self.driver
+        if pose is None:
+            self.fault = "the robot sends no RIst: the rths task needs the actual pose"
+            return self._hold()
+        if self.axis is not None and not self.axis.started:
+            fault = self.axis.start(msg)
+            if fault is not None:
+                self.fault = fault
+                return ZERO
+        forces: Sequence[float] = ()
+        if driver.wants_forces:
+            forces, invalid = self.forces.samples(cycles, t_arrival)
+            if invalid:
+                driver.count_invalid_forces(invalid)
+        ready = self.forces.ready(t_arrival) if driver.phase == "settle" else True  # a trial starts when the sensor delivers
+        spoiled = self.forces.spoiled
+        if spoiled is not None:
+            self.forces.spoiled = None
+            self._spoil(spoiled)
+            self._row = (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
+            return self._hold()
+        zad = driver.cycle(pose[2] * 1e-3, forces, cycles, ready)
+        row = driver.row
+        self._row = row if row is not None else (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
+        return self._correction(zad)
+
+    def _hold(self) -> tuple[float, ...]:
+        return self._correction(self.driver.command)
+
+    def _correction(self, zad: float) -> tuple[float, ...]:
+        """The command zad (m) as the reply's correction: RKorr Z (mm), or AK A1..A6 (deg)."""
+        dz = zad - self.z0
+        if self.axis is not None:
+            offsets, fault = self.axis.offsets_deg(dz)
+            if fault is not None:
+                self.fault = fault
+            return offsets
+        return (0.0, 0.0, dz * 1e3, 0.0, 0.0, 0.0)
+
+    def record_row(self) -> tuple[float, ...]:
+        return self._row
+
+    def on_rejected_measurement(self, reason: str) -> None:
+        """A trial with a rejected measurement is not learned from: it is repeated."""
+        self.driver.taint(f"rejected measurement ({reason})")
+
+    def on_link_lost(self) -> None:
+        if self.phase == "trial":
+            self.fault = f"link lost in trial {self.driver.trial}: trial aborted, not learned from"
+            self.driver.abort_trial("link lost")
+            self.driver.stop()
+
+    def summary(self) -> dict:
+        return {"task": self.name, "phase": self.phase, "command_period_s": self.scenario.solver.command_period_s,
+                "fault": self.fault, "repeated_trials": self.driver.repeats, "held": self.driver.held,
+                "force_age_us": self.forces.age.percentiles((50, 99, 99.9, 99.99)),
+                "trials": [r.as_dict() for r in self.results]}

@@ -1,0 +1,78 @@
+"""rthshil.trials: settle, trial, return around the hybrid loop, and the one trial summary."""
+
+import math
+
+import pytest
+
+from rthshil.control.hybrid import HybridLoop
+from rthshil.control.trials import PHASE_CODES, TrialDriver
+
+
+def _run_trial(driver, table1, position=None, offset=0.0):
+    f0 = table1.static_interface_force_n
+    forces = [f0] * table1.solver.command_every
+    n = 0
+    while True:
+        was = driver.phase
+        driver.cycle(driver.z0 + offset if position is None else position, forces if driver.wants_forces else ())
+        n += 1
+        if was == "trial" and driver.phase != "trial":
+            return n
+
+
+def test_phases_settle_trial_return_then_done(table1):
+    loop = HybridLoop(table1)
+    d = TrialDriver(loop, trials=2, settle_cycles=3, return_cycles=5)
+    assert [d.cycle(0.9) for _ in range(3)] == [d.z0] * 3 and d.phase == "settle"
+    d.cycle(0.9)  # the call after the settle is trial cycle 0: the start pose is taken here
+    assert d.phase == "trial" and d.trial == 1 and d.row[:3] == (PHASE_CODES["trial"], 1, 0)
+    assert loop.record.z_meas[0] == d.z0  # measured 0.9 m in the robot's frame = z0 at the start
+    assert not math.isnan(d.row[6])  # the start force
+    _run_trial(d, table1, position=0.9)
+    assert d.phase == "return" and d.results[0].learned and d.results[0].completed
+    ramp = [d.cycle(0.9) for _ in range(5)]
+    assert ramp[-1] == d.z0 and d.phase == "settle" and d.row is None
+    for _ in range(4):
+        d.cycle(0.9)
+    _run_trial(d, table1, position=0.9)
+    for _ in range(5):
+        d.cycle(0.9)
+    assert d.finished and [r.trial for r in d.results] == [1, 2]
+
+
+def test_zero_length_phases_run_trial_after_trial_in_one_call_each(table1):
+    d = TrialDriver(HybridLoop(table1), trials=2)
+    d.cycle(d.z0)
+    assert d.phase == "trial"
+    _run_trial(d, table1)
+    assert d.phase == "settle"
+    d.cycle(d.z0)
+    assert d.phase == "trial" and d.trial == 2
+
+
+def test_an_aborted_trial_is_not_learned_and_a_repeated_one_runs_again(table1):
+    loop = HybridLoop(table1)
+    d = TrialDriver(loop, trials=1)
+    d.cycle(d.z0)
+    d.abort_trial("link lost", repeat=True)
+    r = d.results[-1]
+    assert (r.trial, r.learned, r.completed, r.repeated, r.reason) == (1, False, False, True, "link lost")
+    assert not loop.ilc.delta.any() and d.trial == 0 and d.repeats == 1
+    d.cycle(d.z0)
+    assert d.trial == 1 and d.phase == "trial"
+    d.abort_trial("stopped")
+    assert d.finished and not d.results[-1].learned
+
+
+def test_a_diverging_model_aborts_the_trial(table1):
+    d = TrialDriver(HybridLoop(table1), trials=3, divergence_limit_m=1e-4)
+    _run_trial(d, table1, offset=0.0)
+    r = d.results[0]
+    assert r.reason.startswith("diverged") and not r.learned and not r.stable
+
+
+def test_bad_campaign_settings_are_refused(table1):
+    with pytest.raises(ValueError, match="at least 1 trial"):
+        TrialDriver(HybridLoop(table1), trials=0)
+    with pytest.raises(ValueError, match="zero or more"):
+        TrialDriver(HybridLoop(table1), trials=1, settle_cycles=-1)

@@ -1,0 +1,68 @@
+"""The reference cache: computed once per scenario, keyed by everything it depends on."""
+
+import numpy as np
+import pytest
+
+import rthshil.model.refcache as refcache
+from rthshil.model.matrix_files import write_model
+from rthshil.model.overrides import apply_overrides
+from rthshil.model.scenario import load_scenario
+from rthshil.model.shear_building import shear_building
+
+
+@pytest.fixture()
+def counted(monkeypatch, tmp_path):
+    monkeypatch.setenv("RTHSHIL_CACHE_DIR", str(tmp_path / "cache"))
+    calls = []
+    real = refcache.reference_solution
+
+    def counting(*a, **k):
+        calls.append(a[0].name)
+        return real(*a, **k)
+
+    monkeypatch.setattr(refcache, "reference_solution", counting)
+    return calls
+
+
+def test_the_second_call_reads_the_first_ones_arrays(table1, counted):
+    a = refcache.cached_reference(table1)
+    b = refcache.cached_reference(table1)
+    assert len(counted) == 1
+    for f in refcache.FIELDS:
+        assert np.array_equal(getattr(a, f), getattr(b, f))
+
+
+def test_any_change_of_the_scenario_or_its_files_is_another_reference(table1, counted, tmp_path):
+    refcache.cached_reference(table1)
+    refcache.cached_reference(apply_overrides(table1, {"specimen.gap_m": 0.014}))
+    refcache.cached_reference(table1, rtol=1e-9)
+    assert len(counted) == 3
+    path = write_model(shear_building(3), tmp_path / "m", "three")
+    sc = load_scenario(path)
+    refcache.cached_reference(sc)
+    refcache.cached_reference(sc)
+    assert len(counted) == 4
+    np.save(tmp_path / "m" / "constant_force.npy", shear_building(3, storey_mass_kg=9.0).constant_force)
+    refcache.cached_reference(load_scenario(path))  # same scenario fields, other file contents
+    assert len(counted) == 5
+
+
+def test_a_broken_cache_file_is_computed_again(table1, counted):
+    refcache.cached_reference(table1)
+    key = refcache.reference_key(table1, "LSODA", 1e-8, 1e-10)
+    path = refcache.cache_dir() / f"{key}.npz"
+    path.write_bytes(b"not a numpy archive")
+    ref = refcache.cached_reference(table1)
+    assert len(counted) == 2 and len(ref.z) == table1.trial_steps + 1
+    assert refcache.cached_reference(table1) is not None and len(counted) == 2  # rewritten whole
+
+
+def test_off_and_an_unwritable_folder_just_compute(table1, counted, monkeypatch, tmp_path):
+    monkeypatch.setenv("RTHSHIL_CACHE_DIR", "off")
+    refcache.cached_reference(table1)
+    refcache.cached_reference(table1)
+    assert len(counted) == 2
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    monkeypatch.setenv("RTHSHIL_CACHE_DIR", str(blocker / "sub"))  # a folder inside a file: cannot be made
+    assert refcache.cached_reference(table1) is not None and len(counted) == 3

@@ -1,0 +1,188 @@
+"""ftsensor: codec, an independent client against the simulated sensor, driver flags and counters."""
+
+import asyncio
+import json
+import struct
+
+import can
+import numpy as np
+import pytest
+
+from ftsensor import Faults, FTSensor, SampleFlag, SimulatedSensor
+from ftsensor import protocol as p
+from ftsensor.cli import main as ftsensor_main
+
+WRENCH = (12.5, -30.0, 150.0, 2.5, -1.25, 0.75)
+
+
+def _bus_pair(name):
+    return can.Bus(interface="virtual", channel=name), can.Bus(interface="virtual", channel=name)
+
+
+def test_an_independent_client_reads_the_simulated_sensor():
+    """A client written only from the published protocol: raw frames and struct."""
+    client, dev_bus = _bus_pair("independent")
+    sim = SimulatedSensor(dev_bus, 0x21, wrench=lambda: WRENCH, noise_counts=0.0, offset_counts=[0] * 6)
+    sim.start()
+    try:
+        def ask(op, data=b"", replies=1):
+            client.send(can.Message(arbitration_id=(0x21 << 4) | op, data=data, is_extended_id=False))
+            out = {}
+            while len(out) < replies:
+                m = client.recv(timeout=1.0)
+                assert m is not None, "no reply"
+                out[m.arbitration_id & 0xF] = bytes(m.data)
+            return out
+
+        assert ask(0x5)[0x5].rstrip(b"\0") == b"FT33030S"
+        cpf, cpt = struct.unpack(">II", ask(0x7)[0x7])
+        assert ask(0x8)[0x8] == bytes([2, 3])  # N and N m
+        matrix = []
+        for r in range(6):
+            rep = ask(0x2, bytes([r]), replies=3)
+            matrix.append(struct.unpack(">ff", rep[2]) + struct.unpack(">ff", rep[3]) + struct.unpack(">ff", rep[4]))
+        rep = ask(0x0, replies=2)
+        status, g0, g2, g4 = struct.unpack(">Hhhh", rep[0])
+        g1, g3, g5 = struct.unpack(">hhh", rep[1])
+        assert status == 0
+        gauges = np.array([g0, g1, g2, g3, g4, g5], float)
+        ft = np.array(matrix) @ gauges / np.array([cpf] * 3 + [cpt] * 3)
+        # within quantisation: half a count on every gauge through the (float32) matrix
+        q = 0.5 * np.abs(np.array(matrix)).sum(axis=1) / np.array([cpf] * 3 + [cpt] * 3)
+        assert np.all(np.abs(ft - WRENCH) <= q + 1e-6 * np.abs(WRENCH))
+        assert np.count_nonzero(np.array(matrix) - np.diag(np.diag(matrix))) == 30  # non-diagonal
+    finally:
+        sim.stop()
+        client.shutdown()
+        dev_bus.shutdown()
+
+
+async def _with_sensor(name, sim_kwargs, body, **drv):
+    bus, dev_bus = _bus_pair(name)
+    sim = SimulatedSensor(dev_bus, **sim_kwargs)
+    sim.start()
+    sensor = FTSensor(bus, **drv)
+    try:
+        await sensor.start(poll=False)
+        return await body(sensor, sim)
+    finally:
+        await sensor.stop()
+        sim.stop()
+        bus.shutdown()
+        dev_bus.shutdown()
+
+
+async def test_driver_reads_identity_tares_and_recovers_the_wrench():
+    load = {"w": (0.0,) * 6}
+
+    async def body(sensor, sim):
+        ident = sensor.identity
+        assert ident.serial == "FT33030S" and ident.counts_per_force == 1_000_000
+        assert np.allclose(np.array(ident.matrix), sim.matrix, rtol=1e-6)
+        raw = await sensor.poll()
+        assert np.max(np.abs(raw.wrench)) > 0.5  # the gauge offsets before tare
+        await sensor.tare(50)
+        assert sensor.bias == pytest.approx(sim.offset, abs=1.0)
+        load["w"] = WRENCH
+        # the simulated sensor samples its load on its own thread: the first reply after a change
+        # may still carry the old load (seen once on a loaded machine), the next ones the new
+        for _ in range(50):
+            s = await sensor.poll()
+            if s.valid and np.allclose(s.wrench, WRENCH, atol=0.1):
+                break
+            await asyncio.sleep(0.005)
+        assert s.valid and s.latency_s > 0
+        assert np.allclose(s.wrench, WRENCH, atol=0.1)
+        return s
+
+    await _with_sensor("identity", {"wrench": lambda: load["w"], "noise_counts": 0.0}, body)
+
+
+async def test_dropped_replies_are_invalid_samples_and_counted_timeouts():
+    async def body(sensor, sim):
+        sensor.start_polling()
+        await asyncio.sleep(0.5)
+        return sensor
+
+    sensor = await _with_sensor("drops", {"faults": Faults(drop_every=10)}, body)
+    c = sensor.counters
+    assert c["polls"] > 300 and c["timeouts"] >= c["polls"] // 12
+    bad = [s for s in sensor.samples() if s.flags & SampleFlag.TIMEOUT]
+    assert bad and all(np.isnan(s.wrench).all() for s in bad)  # never a silent zero
+
+
+async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
+    faults = Faults()
+
+    async def body(sensor, sim):
+        assert (await sensor.poll()).valid
+        faults.status_word = 1 << 4  # supply voltage high
+        s = await sensor.poll()
+        assert s.flags & SampleFlag.STATUS_ERROR and p.decode_status(s.status)[-1] == "any_error"
+        faults.status_word = 0
+        sim.wrench = lambda: (5000.0, 0, 0, 0, 0, 0)  # far beyond the 330 N range
+        s = await sensor.poll()
+        assert s.flags & SampleFlag.SATURATED and np.isnan(s.wrench[0])
+        sim.wrench = lambda: (0.0,) * 6
+        faults.stuck_gauge = 2
+        for _ in range(40):  # 10 equal readings in a row flag it; a poll that timed out on a busy machine does not count
+            s = await sensor.poll()
+            if s.flags & SampleFlag.STUCK_GAUGE:
+                break
+        assert s.flags & SampleFlag.STUCK_GAUGE
+        return sensor
+
+    sensor = await _with_sensor("faults", {"faults": faults}, body, stuck_after=10)
+    c = sensor.counters
+    assert c["status_errors"] == 1 and c["saturated"] == 1 and c["stuck_gauge"] >= 1
+
+
+async def test_calibration_select_and_adc_diagnostics():
+    async def body(sensor, sim):
+        await sensor.set_calibration(3)
+        assert sim.calibration_index == 3 and sensor.identity.serial == "FT33030S"
+        assert await sensor.adc_diagnostic(2) == 2050  # the simulator's diagnostic value
+        return sensor
+
+    await _with_sensor("calib", {}, body)
+
+
+async def test_a_missing_sensor_is_a_clear_timeout():
+    bus = can.Bus(interface="virtual", channel="nobody")
+    sensor = FTSensor(bus, identity_timeout_s=0.05)
+    try:
+        with pytest.raises(TimeoutError, match="no reply to SERIAL"):
+            await sensor.start()
+    finally:
+        bus.shutdown()
+
+
+def test_probe_with_a_simulated_sensor_reports_its_figures(tmp_path):
+    # The 1 kHz figure itself is a benchmark (ftsensor probe ... --json), not a timed test.
+    out = tmp_path / "probe.json"
+    assert ftsensor_main(["probe", "--interface", "virtual", "--channel", "probe-test", "--simulate",
+                          "--seconds", "1", "--tare", "20", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["identity"]["serial"] == "FT33030S"
+    # polled on an absolute 1 kHz schedule: never faster (a late wake-up is caught up, not doubled)
+    assert d["samples"] > 100 and 0 < d["rate_hz"] <= 1000.0 * 1.02
+    # no faults injected: the only invalid samples are timeouts (lost also counts the tare's)
+    assert d["counters"]["saturated"] == d["counters"]["status_errors"] == d["counters"]["stuck_gauge"] == 0
+    assert d["invalid_samples"] <= d["lost"]
+    assert d["invalid_samples"] <= 0.1 * d["samples"]
+    # the simulated sensor carries a constant 30 N: tare under it zeroes it
+    assert d["mean_wrench"]["Fz_n"] == pytest.approx(0.0, abs=0.2)
+    assert {"p50_us", "p99_us"} <= set(d["latency"])
+
+
+async def test_valid_sample_at_skips_invalid_samples():
+    async def body(sensor, sim):
+        good = await sensor.poll()
+        sim.faults.drop_every = 1  # every reply dropped from now on
+        bad = await sensor.poll()
+        assert not bad.valid and sensor.sample_at(bad.t + 1e-6) is bad
+        assert sensor.valid_sample_at(bad.t + 1e-6) is good
+        assert sensor.valid_sample_at(good.t - 1.0) is None
+        return sensor
+
+    await _with_sensor("validat", {"faults": Faults()}, body, reply_timeout_s=0.003)
