@@ -15,29 +15,14 @@ from rthshil.model.shear_building import shear_building
 from rthshil.studies.virtual import run_campaign
 from rthshil.transfer.settings import TransferSettings
 
+from ..helpers.opensees import needs_openseespy, ops_scenario
 
-def _openseespy_loads() -> bool:
-    try:
-        import openseespy.opensees  # noqa: F401
-    except (ImportError, RuntimeError):
-        return False
-    return True
-
-
-pytestmark = pytest.mark.skipif(not _openseespy_loads(), reason="needs openseespy (pip install '.[opensees]'; on "
-                                                                "Debian apt-get install libblas3 liblapack3): "
-                                                                ".ci/run installs both")
-
-
-def _ops_scenario(tmp_path, n=3, **kwargs):
-    from rthshil.model.opensees import write_opensees_model
-
-    return load_scenario(write_opensees_model(n, tmp_path / "ops", "ops", **kwargs))
+pytestmark = needs_openseespy
 
 
 def test_the_opensees_model_gives_the_built_in_cores_trials(tmp_path):
     core = load_scenario(write_model(shear_building(3), tmp_path / "core", "core"))
-    ops = _ops_scenario(tmp_path)
+    ops = ops_scenario(tmp_path)
     a = run_campaign(core, TransferSettings(0.01, 0.01, "ideal"), 3, with_reference=False)
     b = run_campaign(ops, TransferSettings(0.01, 0.01, "ideal"), 3, with_reference=False)
     # Newmark's average acceleration against ode3 at 1 ms: the same trials to a fraction of a
@@ -50,8 +35,8 @@ def test_the_opensees_model_gives_the_built_in_cores_trials(tmp_path):
 def test_a_yielding_frame_is_not_the_linear_one(tmp_path):
     base = load_scenario("kist-table1")
     static = 3 * 9.6187 * base.g + base.static_interface_force_n
-    lin = _ops_scenario(tmp_path / "l")
-    non = _ops_scenario(tmp_path / "n", yield_force_n=1.001 * static, hardening=0.01)
+    lin = ops_scenario(tmp_path / "l")
+    non = ops_scenario(tmp_path / "n", yield_force_n=1.001 * static, hardening=0.01)
     a = run_campaign(lin, TransferSettings(0.01, 0.01, "ideal"), 1, with_reference=False)
     b = run_campaign(non, TransferSettings(0.01, 0.01, "ideal"), 1, with_reference=False)
     assert b.trials[0].completed
@@ -66,7 +51,7 @@ def test_a_yielding_frame_is_not_the_linear_one(tmp_path):
 def test_mistakes_in_the_opensees_table_are_config_errors(tmp_path, change, message):
     from rthshil.control.hybrid import HybridLoop
 
-    data = to_mapping(_ops_scenario(tmp_path))
+    data = to_mapping(ops_scenario(tmp_path))
     data["numerical"]["opensees"].update(change)
     with pytest.raises(ConfigError, match=message):
         HybridLoop(from_mapping(Scenario, data))
@@ -75,14 +60,14 @@ def test_mistakes_in_the_opensees_table_are_config_errors(tmp_path, change, mess
 def test_a_broken_script_is_a_config_error(tmp_path):
     from rthshil.control.hybrid import HybridLoop
 
-    sc = _ops_scenario(tmp_path)
+    sc = ops_scenario(tmp_path)
     (tmp_path / "ops" / "model.py").write_text("ops.model('basic', '-ndm', 1)\nraise ValueError('typo in line 2')\n")
     with pytest.raises(ConfigError, match="typo in line 2"):
         HybridLoop(sc)
 
 
 def test_one_numerical_model_only(tmp_path):
-    data = to_mapping(_ops_scenario(tmp_path))
+    data = to_mapping(ops_scenario(tmp_path))
     data["numerical"]["matrices_files"] = {"mass": "m.npy", "damping": "c.npy", "stiffness": "k.npy",
                                            "base_stiffness": "kb.npy", "base_damping": "cb.npy",
                                            "constant_force": "f.npy"}
