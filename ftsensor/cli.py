@@ -70,28 +70,60 @@ async def probe(interface: str, channel: str, *, simulate: bool, rate: float, se
                 b.shutdown()
 
 
+class _Parser(argparse.ArgumentParser):
+    """One line for every mistake, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _number(kind: type, minimum: float, above: bool = False):
+    """An argparse type: a finite ``kind`` at least (or, ``above``, more than) ``minimum``."""
+
+    def parse(text: str):
+        try:
+            value = int(text, 0) if kind is int else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not math.isfinite(value) or value < minimum or (above and value == minimum):
+            raise argparse.ArgumentTypeError(f"must be {'above' if above else 'at least'} {minimum:g}, got {text}")
+        return value
+
+    return parse
+
+
+def _output(text: str) -> str:
+    if Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder, not a file")
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="ftsensor", description=__doc__)
+    parser = _Parser(prog="ftsensor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     pr = sub.add_parser("probe", help="read identity and calibration, then poll and report rate and latency")
     pr.add_argument("--interface", default="virtual", help="python-can interface: virtual, socketcan, ...")
     pr.add_argument("--channel", default="ftsensor", help="bus channel, e.g. can0, vcan0 or a virtual name")
     pr.add_argument("--simulate", action="store_true", help="start a simulated sensor on the same channel")
-    pr.add_argument("--rate", type=float, default=1000.0, help="polling rate (Hz)")
-    pr.add_argument("--seconds", type=float, default=2.0)
-    pr.add_argument("--base-id", type=lambda s: int(s, 0), default=0x20)
-    pr.add_argument("--bitrate", type=int, default=1_000_000)
-    pr.add_argument("--tare", type=int, default=0, metavar="N", help="tare from N readings before measuring")
-    pr.add_argument("--json", help="result file (default: stdout)")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    pr.add_argument("--rate", type=_number(float, 0.0, above=True), default=1000.0, help="polling rate (Hz)")
+    pr.add_argument("--seconds", type=_number(float, 0.0, above=True), default=2.0)
+    pr.add_argument("--base-id", type=_number(int, 0), default=0x20, help="the sensor's base ID (0x20 by default)")
+    pr.add_argument("--bitrate", type=_number(int, 1), default=1_000_000)
+    pr.add_argument("--tare", type=_number(int, 0), default=0, metavar="N", help="tare from N readings before measuring")
+    pr.add_argument("--json", type=_output, help="result file (default: stdout)")
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a mistake (one line printed, code 2) or --help
+        return int(exc.code or 0)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s", force=True)
     try:
         result = asyncio.run(probe(args.interface, args.channel, simulate=args.simulate, rate=args.rate,
                                    seconds=args.seconds, base_id=args.base_id, bitrate=args.bitrate,
                                    tare=args.tare))
-    except (can.CanError, OSError, TimeoutError) as exc:
-        print(f"ftsensor: {exc}", file=sys.stderr)
-        return 1
+    except (can.CanError, OSError, TimeoutError, ValueError, ImportError, NotImplementedError) as exc:
+        # no such bus or interface, no sensor answering
+        print(f"ftsensor: {exc or type(exc).__name__}", file=sys.stderr)
+        return 2
     text = json.dumps(result, indent=2)
     if args.json:
         Path(args.json).write_text(text + "\n")

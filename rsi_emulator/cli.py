@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import logging
 import signal
 import sys
-from pathlib import Path
 from typing import Sequence
 
+from rthshil.base.cliargs import Parser, count, existing_file, non_negative, number, output_file, positive, probability
 from rthshil.base.config import ConfigError
 from rthshil.base.hostport import parse_host_port
+from rthshil.base.jsonfile import write_json
 from rthshil.model.scenario import load_scenario
 from rthshil.model.settings import MOTION_MODELS
 from rthshil.protocol.cycle import CYCLES_MS, DEFAULT_CYCLE_MS, rsi_period
@@ -23,35 +23,35 @@ from .emulator import Emulator, EmulatorSettings
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="rsi-emulator", description=__doc__)
+    p = Parser(prog="rsi-emulator", description=__doc__)
     p.add_argument("--server", default="127.0.0.1:49152", help="HOST:PORT of the RSI server")
     p.add_argument("--actuator", default="ideal", choices=ACTUATORS)
     p.add_argument("--motion-model", default="independent", choices=MOTION_MODELS)
-    p.add_argument("--pre-delay-ms", type=float, default=16.0, help="reply to motion, the protocol's cycle included")
-    p.add_argument("--post-delay-ms", type=float, default=16.0, help="motion to RIst")
-    p.add_argument("--jitter-ms", type=float, default=0.0, help="each datagram leaves up to this much late")
-    p.add_argument("--loss", type=float, default=0.0, help="probability a datagram is lost (each direction)")
-    p.add_argument("--duplicate", type=float, default=0.0, help="probability a datagram is sent twice")
-    p.add_argument("--reorder", type=float, default=0.0, help="probability a datagram is sent after the next")
+    p.add_argument("--pre-delay-ms", type=non_negative, default=16.0, help="reply to motion, the protocol's cycle included")
+    p.add_argument("--post-delay-ms", type=non_negative, default=16.0, help="motion to RIst")
+    p.add_argument("--jitter-ms", type=non_negative, default=0.0, help="each datagram leaves up to this much late")
+    p.add_argument("--loss", type=probability, default=0.0, help="probability a datagram is lost (each direction)")
+    p.add_argument("--duplicate", type=probability, default=0.0, help="probability a datagram is sent twice")
+    p.add_argument("--reorder", type=probability, default=0.0, help="probability a datagram is sent after the next")
     p.add_argument("--cycle-ms", type=float, default=DEFAULT_CYCLE_MS, choices=tuple(CYCLES_MS.values()),
                    help="4 (#IPO_FAST) or 12 (#IPO)")
-    p.add_argument("--ipoc-step", type=int, help="IPOC advance per datagram (default: the cycle in ms, as a KR C4)")
-    p.add_argument("--timeout", type=int, default=100, help="late packets before RSITimeout")
+    p.add_argument("--ipoc-step", type=count, help="IPOC advance per datagram (default: the cycle in ms, as a KR C4)")
+    p.add_argument("--timeout", type=count, default=100, help="late packets before RSITimeout")
     p.add_argument("--timeout-mode", default="consecutive", choices=("consecutive", "cumulative"))
     p.add_argument("--correction", default="absolute", choices=("absolute", "relative"),
                    help="RSI_ON mode (the shipped KRL program uses #ABSOLUTE)")
-    p.add_argument("--duration", type=float, help="seconds; without it, until RSI stops or Ctrl-C")
-    p.add_argument("--ethernet-config", help="the Ethernet config XML (default: the shipped one)")
+    p.add_argument("--duration", type=positive, help="seconds; without it, until RSI stops or Ctrl-C")
+    p.add_argument("--ethernet-config", type=existing_file, help="the Ethernet config XML (default: the shipped one)")
     p.add_argument("--scenario", default="kist-table1", help="the specimen's scenario")
     p.add_argument("--can", help="INTERFACE:CHANNEL for the simulated force sensor, e.g. virtual:rths, socketcan:vcan0")
-    p.add_argument("--sensor-base-id", type=lambda s: int(s, 0), default=0x20)
+    p.add_argument("--sensor-base-id", type=number(int, 0, 0x7F), default=0x20)
     p.add_argument("--signal", action="append", metavar="TAG=VALUE",
                    help="a SEND value the models do not make, e.g. OvPro.R=50 (defaults: OvPro.R=100, ProgStatus.R=3)")
-    p.add_argument("--stall-ms", type=float, default=0.0, help="stall the controller this long every --stall-every-s")
-    p.add_argument("--stall-every-s", type=float, default=1.0)
+    p.add_argument("--stall-ms", type=non_negative, default=0.0, help="stall the controller this long every --stall-every-s")
+    p.add_argument("--stall-every-s", type=positive, default=1.0)
     p.add_argument("--precise", action="store_true",
                    help="spin the last 1.5 ms before each deadline: sub-0.1 ms period jitter for some CPU")
-    p.add_argument("--json", help="summary file (default: stdout)")
+    p.add_argument("--json", type=output_file, help="summary file (default: stdout)")
     return p
 
 
@@ -82,7 +82,11 @@ async def _run(args: argparse.Namespace) -> dict:
         from ftsensor import SimulatedSensor
 
         iface, _, channel = args.can.partition(":")
-        bus = can.Bus(interface=iface, channel=channel)
+        try:
+            bus = can.Bus(interface=iface, channel=channel)
+        except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
+            raise ConfigError(f"--can {args.can}: no such CAN bus here ({exc or type(exc).__name__}); "
+                              "python-can's virtual bus is --can virtual:NAME") from None
         sensor = SimulatedSensor(bus, args.sensor_base_id, wrench=emu.wrench)
         sensor.start()
     loop = asyncio.get_running_loop()
@@ -107,18 +111,21 @@ async def _run(args: argparse.Namespace) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # a mistake (one line printed, code 2) or --help
+        return int(exc.code or 0)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s", force=True)
     try:
         summary = asyncio.run(_run(args))
     except (ConfigError, ValueError) as exc:
         print(f"rsi-emulator: {exc}", file=sys.stderr)
         return 2
-    text = json.dumps(summary, indent=2)
-    if args.json and args.json != "-":
-        Path(args.json).write_text(text + "\n")
-    else:
-        print(text)
+    try:
+        write_json(args.json, summary)
+    except ConfigError as exc:
+        print(f"rsi-emulator: {exc}", file=sys.stderr)
+        return 2
     c = summary["counters"]
     print(f"rsi-emulator: {summary['cycles']} cycles, {c['matched']} replies matched, {c['late']} late, "
           f"Delay {summary['delay_reported']}; stop: {summary['stop']}", file=sys.stderr)

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from typing import Sequence
 
+from ..base.cliargs import Parser
 from ..base.config import ConfigError
 from . import bench, compare, doctor, loopback, model, monitor, nonlinearity, scenario, serve, study, sweep, virtual
 
@@ -18,7 +20,7 @@ COMMANDS = (scenario, model, virtual, sweep, study, compare, nonlinearity, loopb
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rthshil", description="Real-time hybrid substructuring with robot arms.")
+    parser = Parser(prog="rthshil", description="Real-time hybrid substructuring with robot arms.")
     parser.add_argument("-v", "--verbose", action="store_true")
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMANDS:
@@ -27,10 +29,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run a command; a mistake on the command line or in a setting is one line and exit code 2,
+    a fault of the run exit code 1."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a mistake (one line printed, code 2) or --help (code 0)
+        return int(exc.code or 0)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(levelname)s %(name)s: %(message)s")
+                        format="%(levelname)s %(name)s: %(message)s", force=True)
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
@@ -39,3 +46,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rthshil: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the output went to a pipe that closed (| head): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..base.cliargs import count, non_negative, number, output_file, output_folder, positive
 from ..base.config import ConfigError
 from ..base.hostport import parse_host_port
 from ..base.jsonfile import write_json
@@ -16,7 +17,6 @@ from .common import (
     is_arm,
     options_for,
     period_from_args,
-    positive,
 )
 
 
@@ -24,53 +24,51 @@ def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print JSON")
     p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity", "soak", "substructure",
                                     "sweep", "opensees"))
-    p.add_argument("--dofs", default="10,500,1000", help="substructure: the shear buildings' sizes")
-    p.add_argument("--minutes", type=float, default=10.0, help="soak: how long the emulated experiment runs")
-    p.add_argument("--datagrams", type=int, default=2500, help="rsi: datagrams sent at 4 ms")
+    p.add_argument("--dofs", default="10,500,1000", type=sizes, help="substructure: the shear buildings' sizes")
+    p.add_argument("--minutes", type=positive, default=10.0, help="soak: how long the emulated experiment runs")
+    p.add_argument("--datagrams", type=count, default=2500, help="rsi: datagrams sent at 4 ms")
     p.add_argument("--monitor", action="store_true",
                    help="rsi: without and with the browser monitor attached and --pages pages open")
-    p.add_argument("--pages", type=int, default=2, help="rsi --monitor: pages watching (headless Chromium)")
-    p.add_argument("--rounds", type=int, default=3, help="rsi --monitor: runs without and with, alternating")
-    p.add_argument("--realtime-priority", type=int, metavar="N",
+    p.add_argument("--pages", type=count, default=2, help="rsi --monitor: pages watching (headless Chromium)")
+    p.add_argument("--rounds", type=count, default=3, help="rsi --monitor: runs without and with, alternating")
+    p.add_argument("--realtime-priority", type=number(int, 1, 99), metavar="N",
                    help="rsi --monitor: run the server at SCHED_FIFO N, as deploy/rthshil.toml does (80)")
     p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
     p.add_argument("--emulate", action="store_true", help="latency: run against the emulator")
     add_motion_model_arg(p)
     add_cycle_arg(p)
-    p.add_argument("--pre-delay-ms", type=float, default=16.0)
-    p.add_argument("--post-delay-ms", type=float, default=16.0)
-    p.add_argument("--duration", type=float, default=90.0, help="latency: seconds of sine")
-    p.add_argument("--expect-ms", type=float, default=32.0)
-    p.add_argument("--tolerance-ms", type=float, default=2.0)
-    p.add_argument("--plots", help="latency: folder for the commanded-vs-measured figure")
-    p.add_argument("--scenario", default="kist-table1")
+    p.add_argument("--pre-delay-ms", type=non_negative, default=16.0)
+    p.add_argument("--post-delay-ms", type=non_negative, default=16.0)
+    p.add_argument("--duration", type=positive, default=90.0, help="latency: seconds of sine")
+    p.add_argument("--expect-ms", type=non_negative, default=32.0)
+    p.add_argument("--tolerance-ms", type=positive, default=2.0)
+    p.add_argument("--plots", type=output_folder, help="latency: folder for the commanded-vs-measured figure")
+    p.add_argument("--scenario", default="kist-table1", help="soak, virtual: the scenario")
     p.add_argument("--actuator", help="virtual: default second-order; latency: default ideal; soak: default kr16")
-    p.add_argument("--delay-ms", type=float, default=10.0)
-    p.add_argument("--trials", type=int, default=20)
-    p.add_argument("--repeat", type=int, default=3, help="virtual, nonlinearity: runs; the best (and median) is reported")
-    p.add_argument("--json", help="result file (default: stdout)")
+    p.add_argument("--delay-ms", type=non_negative, default=10.0)
+    p.add_argument("--trials", type=count, default=20)
+    p.add_argument("--repeat", type=count, default=3, help="virtual, nonlinearity: runs; the best (and median) is reported")
+    p.add_argument("--json", type=output_file, help="result file (default: stdout)")
     p.set_defaults(func=run)
+
+
+def sizes(text: str) -> tuple[int, ...]:
+    """``10,500,1000``: model sizes, each a whole number of 1 or more."""
+    return tuple(count(d.strip()) for d in text.split(","))
 
 
 def _transfer(args: argparse.Namespace, actuator: str, pre_ms: float, post_ms: float):
     from ..transfer.settings import TransferSettings
 
-    for name, v in (("--pre-delay-ms", pre_ms), ("--post-delay-ms", post_ms), ("--delay-ms", pre_ms)):
-        if not v >= 0:
-            raise ConfigError(f"{name} must be zero or more, got {v:g}")
     opts = options_for(actuator, args) if is_arm(actuator) else {}
     return TransferSettings(pre_ms * 1e-3, post_ms * 1e-3, actuator, opts)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.repeat < 1:
-        raise ConfigError(f"--repeat must be at least 1, got {args.repeat}")
     period = period_from_args(args)
     if args.what == "soak":
         from ..bench.soak import run as bench_soak
         from ..model.scenario import load_scenario
-
-        positive("--minutes", args.minutes)
         actuator = check_actuators(args.actuator or "kr16")[0]
         out = bench_soak(load_scenario(args.scenario), _transfer(args, actuator, args.delay_ms, args.delay_ms),
                          args.minutes, period, progress=lambda line: print(line, file=sys.stderr))
@@ -84,7 +82,6 @@ def run(args: argparse.Namespace) -> int:
 
         if bool(args.target) == bool(args.emulate):
             raise ConfigError("bench latency takes either --target ROBOT[:PORT] (a real KR C4) or --emulate")
-        positive("--duration", args.duration)
         actuator = check_actuators(args.actuator or "ideal")[0]
         robot, port = parse_host_port(args.target, 49152, "--target") if args.target else ("127.0.0.1", 0)
         emulated = _transfer(args, actuator, args.pre_delay_ms, args.post_delay_ms) if args.emulate else None
@@ -99,13 +96,7 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "rsi":
         from ..bench.rsi import run as bench_rsi
         from ..bench.rsi import run_with_monitor
-
-        positive("--datagrams", args.datagrams)
         if args.monitor:
-            positive("--pages", args.pages)
-            positive("--rounds", args.rounds)
-            if args.realtime_priority is not None and not 1 <= args.realtime_priority <= 99:
-                raise ConfigError(f"--realtime-priority must be 1..99, got {args.realtime_priority}")
             write_json(args.json, run_with_monitor(args.datagrams, args.pages, args.rounds, args.realtime_priority))
             return 0
         out = bench_rsi(args.datagrams)
@@ -125,13 +116,7 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "substructure":
         from ..bench.substructure import run as bench_substructure
 
-        try:
-            dofs = tuple(int(d) for d in args.dofs.split(","))
-        except ValueError:
-            raise ConfigError(f"--dofs takes sizes like 10,500,1000, got {args.dofs!r}") from None
-        for d in dofs:
-            positive("--dofs", d)
-        write_json(args.json, bench_substructure(dofs, repeat=args.repeat))
+        write_json(args.json, bench_substructure(args.dofs, repeat=args.repeat))
         return 0
     if args.what == "nonlinearity":
         from ..bench.nonlinearity import run as bench_nonlinearity
@@ -147,8 +132,6 @@ def run(args: argparse.Namespace) -> int:
         write_json(args.json, bench_actuators())
         return 0
     from ..bench.virtual import run as bench_virtual
-
-    positive("--trials", args.trials)
     write_json(args.json, bench_virtual(args.scenario, check_actuators(args.actuator or "second-order")[0],
                                         args.delay_ms, args.trials, args.repeat))
     return 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from ..base.cliargs import non_negative, number, output_file, positive
 from ..base.config import ConfigError
 from ..model.overrides import apply_overrides, parse_assignments
 from ..model.period import CommandPeriod
@@ -32,10 +33,10 @@ def add_controller_args(p: argparse.ArgumentParser, learning: bool = True) -> No
     if learning:
         from ..model.integrators import METHODS
 
-        p.add_argument("--lp", type=float, help="ILC learning gain Lp")
-        p.add_argument("--fq-cut", type=float, help="zero-phase low-pass Q with this cutoff (Hz)")
-        p.add_argument("--q-scalar", type=float, help="scalar Q in (0, 1] instead of the low-pass")
-        p.add_argument("--kp", type=float, help="task-space P gain")
+        p.add_argument("--lp", type=positive, help="ILC learning gain Lp")
+        p.add_argument("--fq-cut", type=positive, help="zero-phase low-pass Q with this cutoff (Hz)")
+        p.add_argument("--q-scalar", type=number(above=0.0, maximum=1.0), help="scalar Q in (0, 1] instead of the low-pass")
+        p.add_argument("--kp", type=non_negative, help="task-space P gain")
         p.add_argument("--no-npc", action="store_true", help="switch the passivity controller off")
         p.add_argument("--no-ilc", action="store_true", help="switch learning off (every trial is trial 1)")
         p.add_argument("--integrator", choices=METHODS)
@@ -45,7 +46,7 @@ def add_controller_args(p: argparse.ArgumentParser, learning: bool = True) -> No
                         "growing error (default: the scenario's ilc.tuning)")
     p.add_argument("--compensator", choices=("none", "extrapolation", "ats"),
                    help="delay compensator between the numerical command and zad (default: the scenario's)")
-    p.add_argument("--compensator-delay-ms", type=float,
+    p.add_argument("--compensator-delay-ms", type=non_negative,
                    help="the delay it compensates (extrapolation) or starts from (ats)")
 
 
@@ -59,9 +60,9 @@ def add_monitor_args(p: argparse.ArgumentParser) -> None:
                    help="start the live browser monitor (its own process), the page at http://HOST:PORT/")
     p.add_argument("--monitor-allow-remote", action="store_true",
                    help="let --monitor bind a non-local address (actions still need the run's token)")
-    p.add_argument("--monitor-linger-s", type=float, default=30.0,
+    p.add_argument("--monitor-linger-s", type=non_negative, default=30.0,
                    help="keep the monitor's page up this long after the run (default 30 s)")
-    p.add_argument("--monitor-token-file", help="where to write the run's action token (mode 0600)")
+    p.add_argument("--monitor-token-file", type=output_file, help="where to write the run's action token (mode 0600)")
 
 
 def monitor_launcher(args: argparse.Namespace):
@@ -100,11 +101,6 @@ def options_for(name: str, args: argparse.Namespace, natural_frequency_hz: float
 
 def is_arm(name: str) -> bool:
     return actuator_kind(name).arm
-
-
-def positive(name: str, value: float | int | None) -> None:
-    if value is not None and not value > 0:
-        raise ConfigError(f"{name} must be positive, got {value}")
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:

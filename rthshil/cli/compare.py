@@ -6,8 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..base.cliargs import count, output_file, output_folder, whole
 from ..base.jsonfile import write_json
-from .common import add_scenario_args, positive
+from .common import add_scenario_args
 
 
 def _list(text: str, kind=str) -> tuple:
@@ -17,16 +18,16 @@ def _list(text: str, kind=str) -> tuple:
 def add_parser(sub) -> None:
     p = sub.add_parser("compare", help="compare the delay compensators (and ILC) over delays, actuators, links")
     add_scenario_args(p)
-    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--trials", type=count, default=20)
     p.add_argument("--methods", help="comma list (default all: ilc, ilc-auto, extrapolation+ilc, ats+ilc, "
                                      "ats+ilc-auto)")
     p.add_argument("--actuators", default="second-order,stewart,kr16")
     p.add_argument("--delays-ms", default="10,20,30,40,50,60,70,80,90,100", help="tau, each side")
     p.add_argument("--links", default="ideal,jitter,loss",
-                   help="ideal, jitter (the KR C4 model's varying delay) and/or loss (2 % of the datagrams each way)")
-    p.add_argument("--workers", type=int, default=0)
-    p.add_argument("--out", default="compare", help="output folder; a second run resumes it")
-    p.add_argument("--json", help="the table's JSON also here ('-' for stdout)")
+                   help="ideal, jitter (the KR C4 model's varying delay) and/or loss (2 %% of the datagrams each way)")
+    p.add_argument("--workers", type=whole, default=0)
+    p.add_argument("--out", type=output_folder, default="compare", help="output folder; a second run resumes it")
+    p.add_argument("--json", type=output_file, help="the table's JSON also here ('-' for stdout)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 
@@ -36,8 +37,6 @@ def run(args: argparse.Namespace) -> int:
     from ..model.scenario import load_scenario
     from ..studies.compare import LINKS, METHODS, run_compare, write_outputs
     from ..transfer.registry import ACTUATORS
-
-    positive("--trials", args.trials)
     if args.set:
         raise ConfigError("compare runs a scenario as it is: write a scenario file instead of --set")
     load_scenario(args.scenario)  # a typo stops here

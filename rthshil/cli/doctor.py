@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from ..base.cliargs import existing_file
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("doctor", help="check that the cell's TOML, Ethernet XML, signal flow and KRL agree; and the host")
-    p.add_argument("--config", required=True, help="the cell's TOML, e.g. deploy/rthshil.toml")
+    p.add_argument("--config", type=existing_file, required=True, help="the cell's TOML, e.g. deploy/rthshil.toml")
     p.add_argument("--offline", action="store_true", help="check the files only, not this host")
     p.set_defaults(func=run)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..base.cliargs import count, non_negative, number, output_file, output_folder
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
 from ..transfer.registry import ACTUATORS
@@ -17,7 +18,6 @@ from .common import (
     controlled_scenario,
     monitor_launcher,
     period_from_args,
-    positive,
 )
 
 
@@ -26,19 +26,19 @@ def add_parser(sub) -> None:
     add_scenario_args(p)
     p.add_argument("--actuator", choices=ACTUATORS, help="default: the scenario's [transfer], else kr16")
     add_motion_model_arg(p)
-    p.add_argument("--delay-ms", type=float,
+    p.add_argument("--delay-ms", type=non_negative,
                    help="pre- and post-processing delay, each side; default: the scenario's [transfer], else 10")
-    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--trials", type=count, default=20)
     add_cycle_arg(p)
-    p.add_argument("--settle-s", type=float, default=0.5, help="rest at the start pose before each trial")
-    p.add_argument("--return-s", type=float, default=1.0, help="return to the start pose after each trial")
+    p.add_argument("--settle-s", type=non_negative, default=0.5, help="rest at the start pose before each trial")
+    p.add_argument("--return-s", type=non_negative, default=1.0, help="return to the start pose after each trial")
     p.add_argument("--space", default="cartesian", choices=("cartesian", "axis"),
                    help="corrections over RSI: Cartesian RKorr, or axis corrections AK (an arm; IK on the PC)")
     p.add_argument("--can", default="virtual", help="virtual (in one process)")
-    p.add_argument("--record", help="per-cycle CSV record of the server")
-    p.add_argument("--json", help="result file ('-' for stdout)")
-    p.add_argument("--plots", help="folder for the PNG figures")
-    p.add_argument("--realtime-priority", type=int, metavar="N",
+    p.add_argument("--record", type=output_file, help="per-cycle CSV record of the server")
+    p.add_argument("--json", type=output_file, help="result file ('-' for stdout)")
+    p.add_argument("--plots", type=output_folder, help="folder for the PNG figures")
+    p.add_argument("--realtime-priority", type=number(int, 1, 99), metavar="N",
                    help="SCHED_FIFO priority for the process and its threads, where permitted (reported in the JSON)")
     p.add_argument("--quiet", action="store_true")
     add_controller_args(p, learning=False)
@@ -53,13 +53,9 @@ def run(args: argparse.Namespace) -> int:
     from ..lab.loopback import LoopbackFault, loopback_transfer, run_loopback
 
     scenario = controlled_scenario(args)
-    positive("--trials", args.trials)
     period = period_from_args(args)
     transfer = loopback_transfer(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,
                                  args.motion_model, period, args.space)
-    for name in ("settle_s", "return_s"):
-        if not vars(args)[name] >= 0:
-            raise ConfigError(f"--{name.replace('_', '-')} must be zero or more seconds")
     if args.can != "virtual":
         raise ConfigError("this loopback runs in one process on python-can's virtual bus; for a kernel bus run "
                           "rthshil serve --task rths --can socketcan:vcan0 and rsi-emulator --can socketcan:vcan0")
@@ -70,8 +66,6 @@ def run(args: argparse.Namespace) -> int:
     if args.realtime_priority is not None:
         from ..rsi import realtime
 
-        if not 1 <= args.realtime_priority <= 99:
-            raise ConfigError(f"--realtime-priority must be 1..99, got {args.realtime_priority}")
         realtime_report = realtime.apply(args.realtime_priority)  # before the threads start: they inherit it
     launcher = monitor_launcher(args)  # its address checked before anything starts
     monitor = None

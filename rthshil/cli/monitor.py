@@ -4,22 +4,23 @@ same page over a recorded run (``--replay RECORD.csv``)."""
 from __future__ import annotations
 
 import argparse
-import sys
+
+from ..base.cliargs import existing_file, non_negative, number
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("monitor", help="the browser monitor: live beside a run, or --replay RECORD.csv")
-    p.add_argument("--replay", metavar="RECORD.csv", help="show a recorded run, with a time slider")
-    p.add_argument("--summary", metavar="RUN.json", help="replay: the run's JSON for its exact trial figures")
+    p.add_argument("--replay", type=existing_file, metavar="RECORD.csv", help="show a recorded run, with a time slider")
+    p.add_argument("--summary", type=existing_file, metavar="RUN.json", help="replay: the run's JSON for its exact trial figures")
     p.add_argument("--scenario", help="replay: the run's scenario, for the reference z_ref/F_ref")
     p.add_argument("--listen", default="127.0.0.1:8080", help="HOST:PORT of the page (default 127.0.0.1:8080)")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow a non-local --listen address (the page is then visible on that network)")
     p.add_argument("--server", metavar="HOST:PORT", help="live: the run's feed socket (given by serve/loopback)")
-    p.add_argument("--token-file", help="live: the run's action token (written by serve/loopback)")
-    p.add_argument("--linger-s", type=float, default=30.0, help="live: keep serving this long after the run ends")
+    p.add_argument("--token-file", type=existing_file, help="live: the run's action token (written by serve/loopback)")
+    p.add_argument("--linger-s", type=non_negative, default=30.0, help="live: keep serving this long after the run ends")
     p.add_argument("--avoid-cpus", help="CPUs the real-time process is pinned to (comma-separated): not these")
-    p.add_argument("--nice", type=int, default=10, help="the monitor's niceness (default 10: below the run's)")
+    p.add_argument("--nice", type=number(int, 0, 19), default=10, help="the monitor's niceness (default 10: below the run's)")
     p.set_defaults(func=run)
 
 

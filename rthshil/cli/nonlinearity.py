@@ -6,26 +6,27 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..base.cliargs import count, existing_file, non_negative, output_file, output_folder, whole
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("nonlinearity", help="nonlinearity from the gradients of a fitted network")
-    p.add_argument("file", nargs="?", help="a CSV file or a recorded RTHS run")
+    p.add_argument("file", nargs="?", type=existing_file, help="a CSV file or a recorded RTHS run")
     p.add_argument("--demo", choices=("lanl-frame",), help="the simulated Los Alamos frame, every state")
     p.add_argument("--signal", help="the column to predict one step ahead")
     p.add_argument("--input", help="an exogenous input column (optional)")
     p.add_argument("--specimen", action="store_true",
                    help="a server record: the specimen's force from its motion (f_meas_n from z_meas_m, --signal-lags 0)")
-    p.add_argument("--lags", type=int, default=8)
-    p.add_argument("--signal-lags", type=int, help="lags of the signal itself (default: --lags; 0: from the input alone)")
-    p.add_argument("--stride", type=int, default=1, help="samples between lags (default 1)")
-    p.add_argument("--seeds", type=int, default=3, help="networks trained from this many seeds")
-    p.add_argument("--l2", type=float, default=1e-3, help="weight decay of the networks")
-    p.add_argument("--reference", help="a baseline CSV for the AR(5) residual test")
-    p.add_argument("--json", help="result file (default: stdout)")
-    p.add_argument("--plots", help="folder for gradient histograms (PNG)")
+    p.add_argument("--lags", type=count, default=8)
+    p.add_argument("--signal-lags", type=whole, help="lags of the signal itself (default: --lags; 0: from the input alone)")
+    p.add_argument("--stride", type=count, default=1, help="samples between lags (default 1)")
+    p.add_argument("--seeds", type=count, default=3, help="networks trained from this many seeds")
+    p.add_argument("--l2", type=non_negative, default=1e-3, help="weight decay of the networks")
+    p.add_argument("--reference", type=existing_file, help="a baseline CSV for the AR(5) residual test")
+    p.add_argument("--json", type=output_file, help="result file (default: stdout)")
+    p.add_argument("--plots", type=output_folder, help="folder for gradient histograms (PNG)")
     p.set_defaults(func=run)
 
 

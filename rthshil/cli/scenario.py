@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..base.cliargs import number, output_file
 from ..base.config import to_mapping
 from ..base.jsonfile import write_json
 from ..model.overrides import dump_toml
@@ -14,15 +15,15 @@ from .common import add_scenario_args, scenario_from_args
 def add_parser(sub) -> None:
     p = sub.add_parser("reference", help="monolithic reference solution of a scenario")
     add_scenario_args(p)
-    p.add_argument("--csv", help="write t,z,zdot,y,F at the integrator rate")
-    p.add_argument("--json", help="write the check values (default: stdout)")
+    p.add_argument("--csv", type=output_file, help="write t,z,zdot,y,F at the integrator rate")
+    p.add_argument("--json", type=output_file, help="write the check values (default: stdout)")
     p.add_argument("--method", default="Radau", choices=("Radau", "BDF", "LSODA", "DOP853"))
-    p.add_argument("--rtol", type=float, default=1e-10)
+    p.add_argument("--rtol", type=number(above=0.0, below=1.0), default=1e-10)
     p.set_defaults(func=reference)
 
     p = sub.add_parser("accuracy", help="integrator and specimen sub-step accuracy study")
     add_scenario_args(p)
-    p.add_argument("--json", help="result file (default: stdout)")
+    p.add_argument("--json", type=output_file, help="result file (default: stdout)")
     p.set_defaults(func=accuracy)
 
     p = sub.add_parser("scenario", help="print a scenario as TOML (a starting point for your own)")

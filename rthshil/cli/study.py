@@ -6,21 +6,21 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..base.cliargs import count, output_file, output_folder, whole
 from ..base.jsonfile import write_json
-from .common import positive
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("study", help="studies: kuka-experiment (why ILC did not converge on the KR16)")
     p.add_argument("study", choices=("kuka-experiment",))
-    p.add_argument("--trials", type=int, default=25)
-    p.add_argument("--seeds", type=int, default=3, help="noise seeds per configuration (at least 3 for the table)")
-    p.add_argument("--workers", type=int, default=0, help="worker processes (default: one per CPU)")
-    p.add_argument("--out", default="study-kuka-experiment", help="output folder; a second run resumes it")
-    p.add_argument("--loopback-trials", type=int, default=25,
+    p.add_argument("--trials", type=count, default=25)
+    p.add_argument("--seeds", type=count, default=3, help="noise seeds per configuration (at least 3 for the table)")
+    p.add_argument("--workers", type=whole, default=0, help="worker processes (default: one per CPU)")
+    p.add_argument("--out", type=output_folder, default="study-kuka-experiment", help="output folder; a second run resumes it")
+    p.add_argument("--loopback-trials", type=whole, default=25,
                    help="trials of the full loopback that confirms baseline and best (0: none)")
     p.add_argument("--only", help="comma list of configuration names (default: all)")
-    p.add_argument("--json", help="the study's JSON also here ('-' for stdout)")
+    p.add_argument("--json", type=output_file, help="the study's JSON also here ('-' for stdout)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 
@@ -28,11 +28,6 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..base.config import ConfigError
     from ..studies.study import CONFIGS, run_study, write_outputs
-
-    positive("--trials", args.trials)
-    positive("--seeds", args.seeds)
-    if args.workers < 0 or args.loopback_trials < 0:
-        raise ConfigError("--workers and --loopback-trials must be zero or more")
     configs = CONFIGS
     if args.only:
         names = [n.strip() for n in args.only.split(",") if n.strip()]

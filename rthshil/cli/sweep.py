@@ -5,26 +5,24 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..base.cliargs import existing_file, output_file, output_folder, whole
 from ..base.jsonfile import write_json
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("sweep", help="a grid of virtual campaigns in parallel (local processes or a Dask cluster)")
-    p.add_argument("grid", help="the grid TOML (scenario, trials, actuators, delays_ms, [grid] key = [values])")
-    p.add_argument("--out", help="output folder (default sweep-<grid name>); a second run resumes it")
-    p.add_argument("--workers", type=int, default=0, help="local worker processes (default: one per CPU)")
+    p.add_argument("grid", type=existing_file, help="the grid TOML (scenario, trials, actuators, delays_ms, [grid] key = [values])")
+    p.add_argument("--out", type=output_folder, help="output folder (default sweep-<grid name>); a second run resumes it")
+    p.add_argument("--workers", type=whole, default=0, help="local worker processes (default: one per CPU)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask cluster (rthshil[cluster])")
-    p.add_argument("--json", help="summary file (default: stdout)")
+    p.add_argument("--json", type=output_file, help="summary file (default: stdout)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..base.config import ConfigError
     from ..studies.sweep import load_grid, run_sweep
 
-    if args.workers < 0:
-        raise ConfigError(f"--workers must be zero (one per CPU) or more, got {args.workers}")
     grid = load_grid(args.grid)
     out = args.out or f"sweep-{grid.name}"
 

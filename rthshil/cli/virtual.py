@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 
+from ..base.cliargs import count, non_negative, output_file, output_folder, positive
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
 from ..transfer.registry import ACTUATORS
@@ -19,7 +20,6 @@ from .common import (
     is_arm,
     options_for,
     period_from_args,
-    positive,
 )
 
 
@@ -30,18 +30,18 @@ def add_parser(sub) -> None:
                    help=f"one of {', '.join(ACTUATORS)}, or a comma list to compare (Fig. 6); default: the "
                         "scenario's [transfer], else second-order")
     add_motion_model_arg(p)
-    p.add_argument("--delay-ms", type=float,
+    p.add_argument("--delay-ms", type=non_negative,
                    help="tau on each side (total 2 tau); default: the scenario's [transfer], else 10")
-    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--trials", type=count, default=20)
     add_cycle_arg(p)
     add_controller_args(p)
-    p.add_argument("--wn-hz", type=float, default=20.0, help="second-order actuator natural frequency")
-    p.add_argument("--zeta", type=float, default=0.7, help="second-order actuator damping ratio")
+    p.add_argument("--wn-hz", type=positive, default=20.0, help="second-order actuator natural frequency")
+    p.add_argument("--zeta", type=positive, default=0.7, help="second-order actuator damping ratio")
     p.add_argument("--sweep-delays", help="comma list of tau in ms, each optionally :fQ,cut, e.g. 10,60,60:2")
-    p.add_argument("--json", help="result file ('-' for stdout)")
-    p.add_argument("--plots", help="folder for the PNG figures (needs rthshil[plot])")
+    p.add_argument("--json", type=output_file, help="result file ('-' for stdout)")
+    p.add_argument("--plots", type=output_folder, help="folder for the PNG figures (needs rthshil[plot])")
     p.add_argument("--quiet", action="store_true", help="no per-trial progress lines")
-    p.add_argument("--record", help="write every trial per cycle, in the server's record format (CSV)")
+    p.add_argument("--record", type=output_file, help="write every trial per cycle, in the server's record format (CSV)")
     p.set_defaults(func=run)
 
 
@@ -63,7 +63,6 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.virtual import run_virtual, virtual_runs, virtual_summary
 
     t_start = time.perf_counter()
-    positive("--trials", args.trials)
     scenario = at_command_period(controlled_scenario(args), period_from_args(args))
     actuators = check_actuators(args.actuator or scenario.transfer.actuator or "second-order")
     delays = sweep_entries(args.sweep_delays) if args.sweep_delays else [

@@ -177,7 +177,12 @@ class RecordWriter:
 
 def read_record(path: str | Path) -> np.ndarray:
     """A record CSV as an array (columns as :data:`COLUMNS`)."""
-    return np.atleast_2d(np.loadtxt(path, delimiter=",", skiprows=1))
+    with open(path) as fh:
+        fh.readline()  # the header
+        body = fh.read()
+    if not body.strip():  # the header alone: a run killed before its first rows reached the file
+        return np.empty((0, len(COLUMNS)))
+    return np.atleast_2d(np.loadtxt(body.splitlines(), delimiter=","))
 
 
 class RowRing:

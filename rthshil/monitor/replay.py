@@ -129,6 +129,8 @@ class Replay:
             head = fh.readline().strip().split(",")
         if tuple(head) != COLUMNS:
             raise ConfigError(f"--replay {record}: not an rthshil record (columns {','.join(head[:4])}...)")
+        if not len(rows):  # the header alone: a run killed before its first second
+            raise ConfigError(f"--replay {record}: the record holds no rows yet")
         self.rows = rows
         self.state = MonitorState("replay")
         self.state.ended = True

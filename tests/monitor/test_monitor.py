@@ -421,7 +421,7 @@ def test_replay_of_something_else_is_a_clear_error(tmp_path):
 # -- the command line ------------------------------------------------------------------------------
 @pytest.mark.parametrize("argv, message", [
     (["monitor"], "give --replay"),
-    (["monitor", "--replay", "x.csv", "--listen", "0.0.0.0:0"], "--allow-remote"),
+    (["monitor", "--replay", __file__, "--listen", "0.0.0.0:0"], "--allow-remote"),
     (["loopback", "--trials", "1", "--monitor", "10.1.2.3:8080"], "--monitor-allow-remote"),
     (["loopback", "--trials", "1", "--monitor", "127.0.0.1:8080", "--monitor-linger-s", "-1"], "linger"),
     (["monitor", "--server", "127.0.0.1:5", "--token-file", "/nonexistent/t"], "token-file"),
