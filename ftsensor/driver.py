@@ -13,6 +13,14 @@ say which. Counters (polls, replies, timeouts, errors, saturated, stray frames) 
 latencies are kept. :meth:`~FTSensor.tare` averages N valid raw readings into a host-side
 bias (the protocol has no bias command).
 
+The protocol has no sequence numbers: a reply that comes after its request timed out would look
+like the reply to the next request, a stale reading under a new time stamp. Two rules keep it out:
+a reply frame stamped (by python-can: the kernel's receive time on SocketCAN) before the request
+in flight left answers an older request, however late it reaches the driver; and after a timeout
+the next request waits until the late reply has come or :data:`LATE_WAIT_S` has passed (a device
+still busy with the old request would otherwise send its reply after the new one left). A late
+reply is discarded and counted (``late_replies``).
+
 Frames arrive through ``can.Notifier`` into a ``can.AsyncBufferedReader``: on SocketCAN the
 notifier reads from the event loop itself, on other buses (python-can's virtual bus) from
 its thread. The same code runs on both with no change but the bus arguments.
@@ -60,6 +68,11 @@ class Sample:
 
 
 _NAN6 = (math.nan,) * 6
+# after a request timed out, the longest wait for its late reply before the next request (the
+# device answers in order: a reply it sends after the next request arrived would pass for its)
+LATE_WAIT_S = 0.005
+# a frame stamped this much before the request in flight left is the reply to an older one
+STAMP_SLACK_S = 1e-4
 
 
 class SensorTimeout(TimeoutError):
@@ -102,7 +115,12 @@ class FTSensor:
         self._history: list[Sample | None] = [None] * history
         self._n = 0
         self.counters = {"polls": 0, "replies": 0, "timeouts": 0, "errors": 0, "saturated": 0,
-                         "status_errors": 0, "stuck_gauge": 0, "stray_frames": 0, "schedule_resyncs": 0}
+                         "status_errors": 0, "stuck_gauge": 0, "stray_frames": 0, "late_replies": 0,
+                         "schedule_resyncs": 0}
+        # after a timeout no request leaves until the late reply has come (and been discarded) or
+        # LATE_WAIT_S has passed: a reply never taken for the next request's
+        self._late_owed = False
+        self._late_came = asyncio.Event()
         self._latency = np.full(100_000, np.nan)
         self._lat_n = 0
         self._notifier: can.Notifier | None = None
@@ -110,11 +128,13 @@ class FTSensor:
         self._dispatch_task: asyncio.Task | None = None
         self._poll_task: asyncio.Task | None = None
         self._lock = asyncio.Lock()
-        self._pending: tuple[dict[int, bytes | None], asyncio.Future] | None = None
+        # the request in flight: the reply frames wanted, their future, the wall-clock time it left
+        self._pending: tuple[dict[int, bytes | None], asyncio.Future, float] | None = None
         self._new_sample = asyncio.Event()
         self._polling = False
         self._gauge_request = can.Message(arbitration_id=p.can_id(base_id, Op.GAUGES), data=b"",
                                           is_extended_id=False)
+        self._gauge_reply_id = p.can_id(base_id, Op.GAUGES)
 
     # -- life cycle ----------------------------------------------------------------------------
     async def start(self, poll: bool = True) -> Identity:
@@ -158,10 +178,18 @@ class FTSensor:
         while True:
             msg = await self._reader.get_message()
             pending = self._pending
-            if pending is None or msg.arbitration_id not in pending[0] or not msg.dlc:
-                self.counters["stray_frames"] += 1  # late replies, other devices, our own echo
+            # a frame on the bus before the request in flight left answers an older one (it came
+            # late to us: a host that did not read in time); python-can stamps frames with the
+            # wall clock (the kernel's receive time on SocketCAN, the send on the virtual bus)
+            stale = pending is not None and 0.0 < msg.timestamp < pending[2] - STAMP_SLACK_S
+            if pending is None or stale or msg.arbitration_id not in pending[0] or not msg.dlc:
+                if (pending is None or stale) and msg.dlc and msg.arbitration_id == self._gauge_reply_id:
+                    self.counters["late_replies"] += 1  # a reply to a request that timed out: discarded
+                    self._late_came.set()
+                else:
+                    self.counters["stray_frames"] += 1  # other devices, our own echo, a late reply's frames
                 continue
-            wanted, fut = pending
+            wanted, fut, _ = pending
             wanted[msg.arbitration_id] = bytes(msg.data)
             if all(v is not None for v in wanted.values()) and not fut.done():
                 fut.set_result(self.clock())
@@ -170,15 +198,22 @@ class FTSensor:
                        timeout_s: float) -> tuple[dict[int, bytes], float, float]:
         """Send one request; return ({reply op: data}, send time, reply time)."""
         async with self._lock:
+            if self._late_owed:  # the last request timed out: let its late reply come and go first
+                try:
+                    async with asyncio.timeout(LATE_WAIT_S):
+                        await self._late_came.wait()
+                except TimeoutError:
+                    pass  # it never came: lost
+                self._late_owed = False
             ids = {p.can_id(self.base_id, r): None for r in reply_ops}
             fut: asyncio.Future = asyncio.get_running_loop().create_future()
-            self._pending = (ids, fut)
             if op is Op.GAUGES:  # the 1 kHz request: built once (python-can copies on send)
                 msg = self._gauge_request
             else:
                 msg = can.Message(arbitration_id=p.can_id(self.base_id, op), data=p.request(op, arg),
                                   is_extended_id=False)
             t_send = self.clock()
+            self._pending = (ids, fut, time.time())
             try:
                 self.bus.send(msg)
                 # asyncio.timeout, not wait_for: on 3.11 wait_for can swallow a cancellation
@@ -186,6 +221,8 @@ class FTSensor:
                 async with asyncio.timeout(timeout_s):
                     t_reply = await fut
             except TimeoutError:
+                self._late_owed = True
+                self._late_came.clear()
                 raise SensorTimeout(f"no reply to {op.name} from base ID {self.base_id:#x}") from None
             except can.CanError as exc:
                 self.counters["errors"] += 1

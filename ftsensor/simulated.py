@@ -7,7 +7,8 @@ sampled; it becomes gauge counts through the inverse of a realistic, non-diagona
 calibration matrix, plus per-gauge offset and noise, rounded to 16 bits and saturated at the
 ends. Timing: each reply leaves after the configured turnaround time plus the bit time of the
 request and reply frames at the configured bitrate (python-can's virtual bus itself has no
-bit timing). Faults can be injected: dropped replies, status error bits, a stuck gauge.
+bit timing). Faults can be injected: dropped replies, late replies, status error bits, a stuck
+gauge.
 
 Defaults model a 330 N / 30 N m sensor (the paper used a SCHUNK FTS 330/30) at 1 Mbit/s.
 """
@@ -35,6 +36,8 @@ class Faults:
     status_word: int = 0  # ORed into every gauge reply
     stuck_gauge: int | None = None  # index 0..5 of a gauge that no longer changes
     stuck_value: int | None = None  # its value (default: the value when it got stuck)
+    late_every: int = 0  # every n-th gauge reply leaves late_s late (0: none); the device answers in order
+    late_s: float = 0.0
 
 
 def default_calibration(force_range_n: float = 330.0, torque_range_nm: float = 30.0,
@@ -158,7 +161,9 @@ class SimulatedSensor:
                 continue
             # Bus time of the replies, then the device's turnaround since the request arrived.
             bits = sum(p.frame_bits(len(d)) for _, d in replies)
-            self._sleep_until(t_rx + self.turnaround + bits / self.bitrate)
+            late = self.faults.late_s if (op == Op.GAUGES and self.faults.late_every
+                                          and self.gauge_replies % self.faults.late_every == 0) else 0.0
+            self._sleep_until(t_rx + self.turnaround + bits / self.bitrate + late)
             for rop, data in replies:
                 self.bus.send(can.Message(arbitration_id=p.can_id(reply_base, rop), data=data,
                                           is_extended_id=False))

@@ -69,10 +69,11 @@ class HybridLoop:
     def _new_record(self) -> TrialRecord:
         n, c = self.scenario.trial_steps, self.cycles
         z = np.zeros
+        nan = lambda m: np.full(m, np.nan)  # noqa: E731  (a cycle never seen stays NaN)
         return TrialRecord(
             np.arange(n) * self.dt, z(n), z(n), z(n), z(n), z(n), z(n),
-            np.arange(c) * self.scenario.solver.command_period_s, z(c), z(c), z(c), z(c),
-            self.ilc.delta.copy(), self.scenario.static_interface_force_n, self.every,
+            np.arange(c) * self.scenario.solver.command_period_s, z(c), nan(c), nan(c), nan(c),
+            self.ilc.delta.copy(), np.zeros(c, dtype=bool), self.scenario.static_interface_force_n, self.every,
         )
 
     def start_trial(self) -> None:
@@ -84,6 +85,7 @@ class HybridLoop:
         self._zdot_meas = self._zdot_meas_last = self._zdot_slope = 0.0
         self.compensator.reset()
         self._u_sent = 0.0
+        self._zad_sent = self.z0
         self._force_ad = self.scenario.static_interface_force_n
         # dILC as floats: numpy scalars would carry numpy arithmetic down the whole
         # actuator/specimen chain (same values, several times the cost)
@@ -140,8 +142,13 @@ class HybridLoop:
         self._zmeas_prev = z_meas
         z = num.z
         e = z - z_meas
-        # A catch-up cycle lands on the command instant its steps reached.
-        k = min(num.k // self.every, self.cycles - 1) if steps else k
+        # A catch-up cycle lands on the command instant its steps reached; the cycles it skipped
+        # were not seen (their z from the steps, no measurement, no command)
+        if steps:
+            k_new = min(num.k // self.every, self.cycles - 1)
+            for j in range(k, k_new):
+                rec.z_cycle[j] = rec.z[j * self.every]
+            k = k_new
         if self._compensate:  # the outer-loop compensator acts on the numerical command
             z0 = self.z0
             zad = z0 + self.compensator.command(z - z0, z_meas - z0, self._u_sent) + self._delta[k] + self.kp * e
@@ -151,7 +158,7 @@ class HybridLoop:
         if not lo <= zad <= hi:
             rec.command_clipped += 1
             if zad != zad:  # NaN: hold the last command (or the start) and count it
-                zad = rec.z_command[k - 1] if k else self.z0
+                zad = self._zad_sent
                 rec.faults += 1
             else:
                 zad = hi if zad > hi else lo
@@ -159,8 +166,10 @@ class HybridLoop:
         rec.z_meas[k] = z_meas
         rec.e_track[k] = e
         rec.z_command[k] = zad
+        rec.seen[k] = True
         rec.cycles_done = k + 1
         self._u_sent = zad - self.z0
+        self._zad_sent = zad
         return zad
 
     def end_trial(self) -> TrialRecord:
@@ -187,7 +196,7 @@ class HybridLoop:
             ilc.set_cut(tuner.fc)
             return False
         if tuner.delay_s is None:
-            tuner.choose(self.trial, rec.t_cycle, rec.z_command, rec.z_meas)
+            tuner.choose(self.trial, rec.t_cycle[: rec.cycles_done], rec.filled(rec.z_command), rec.filled(rec.z_meas))
             ilc.set_cut(tuner.fc)
             ilc.lp = tuner.lp
         return True
@@ -198,21 +207,22 @@ class HybridLoop:
         :attr:`measurement_delay_s` (the mean over the trials estimated so far)."""
         s = self.scenario.ilc
         if s.align == "none":
-            return rec.e_track
+            return rec.filled(rec.e_track)
+        z_meas = rec.filled(rec.z_meas)
         if s.align == "estimate":
-            est = estimate_measurement_delay(rec.t_step, rec.force_meas, rec.t_cycle, rec.z_meas,
+            est = estimate_measurement_delay(rec.t_step, rec.force_meas, rec.t_cycle, z_meas,
                                              self.scenario.static_interface_force_n, dt=self.dt)
             if est is not None:
                 self._delay_estimates.append(est)
             self.measurement_delay_s = float(np.mean(self._delay_estimates)) if self._delay_estimates else 0.0
         else:
             self.measurement_delay_s = s.measurement_delay_s
-        return aligned_error(rec.t_cycle, rec.z_cycle, rec.z_meas, self.measurement_delay_s)
+        return aligned_error(rec.t_cycle, rec.z_cycle, z_meas, self.measurement_delay_s)
 
     def learnable(self, rec: TrialRecord) -> bool:
-        """A trial Eq. 1 may learn from: complete, every tracking error finite and within the
-        command bound (a 1e305 m error is finite, and still no measurement of a robot)."""
-        e = rec.e_track
+        """A trial Eq. 1 may learn from: complete, every tracking error the PC saw finite and within
+        the command bound (a 1e305 m error is finite, and still no measurement of a robot)."""
+        e = rec.e_track[rec.seen_cycles()]
         return rec.cycles_done == self.cycles and bool(np.all(np.abs(e) <= self.command_limit))
 
     def abort_trial(self) -> TrialRecord:

@@ -18,7 +18,8 @@ Columns (SI units; one row per command cycle):
 ``latency_us``  the server's reply latency (arrival to ``sendto``); NaN in a virtual run
 ``flags``       bits: 1 correction clipped, 2 Stop sent, 4 IPOC gap before, 8 stale IPOC,
                 16 an operator's action took effect (monitor: stop, abort, hold, release),
-                32 held before the next trial by the operator
+                32 held before the next trial by the operator, 64 a cycle the PC did not see
+                (its datagram lost: ``zad_m`` and ``z_meas_m`` NaN; a virtual record's row)
 =============== ===================================================================================
 
 Outside a trial the physics columns are NaN. Rows of a trial mean the same in a server record
@@ -50,16 +51,37 @@ class TrialRecord:
     zdot_meas_held: np.ndarray  # z'dot_meas as the NPC saw it
     t_cycle: np.ndarray
     z_cycle: np.ndarray  # z at each command instant
-    z_meas: np.ndarray  # z'meas
-    e_track: np.ndarray  # z - z'meas
-    z_command: np.ndarray  # zad as sent (after the bound)
+    z_meas: np.ndarray  # z'meas (NaN at a cycle the PC did not see)
+    e_track: np.ndarray  # z - z'meas (NaN at a cycle the PC did not see)
+    z_command: np.ndarray  # zad as sent, after the bound (NaN at a cycle the PC did not see)
     delta_ilc: np.ndarray  # dILC used in this trial
+    seen: np.ndarray  # bool per cycle: the PC had the robot's datagram of it (False: lost, caught up after)
     force_start: float = float("nan")  # F' the loop starts from (the static force m_exp g)
     every: int = 4  # integrator steps per command period
     cycles_done: int = 0
     steps_done: int = 0
     command_clipped: int = 0
     faults: int = 0
+
+    @property
+    def missed(self) -> int:
+        """Cycles of the trial so far the PC did not see (their datagram lost or late)."""
+        c = self.cycles_done
+        return int(c - np.count_nonzero(self.seen[:c]))
+
+    def seen_cycles(self) -> slice | np.ndarray:
+        """The cycles done that the PC saw, as an index (a plain slice when it saw them all)."""
+        c = self.cycles_done
+        return slice(0, c) if self.missed == 0 else np.flatnonzero(self.seen[:c])
+
+    def filled(self, values: np.ndarray) -> np.ndarray:
+        """A cycle array over the cycles done, a cycle the PC did not see interpolated from its
+        neighbours in time (what whole-trial signal processing, Eq. 1 among it, takes)."""
+        c = self.cycles_done
+        if self.missed == 0:
+            return values[:c]
+        idx = self.seen_cycles()
+        return np.interp(self.t_cycle[:c], self.t_cycle[idx], values[idx])
 
     def row(self, k: int) -> tuple[float, float, float, float, float, float]:
         """Cycle ``k`` as one record row: ``(t_s, z_m, zad_m, z_meas_m, f_meas_n, f_damping_n)``.
@@ -68,7 +90,8 @@ class TrialRecord:
         F' and Fd of the newest 1 ms step the command of cycle k was computed with (the step
         ending at t_k); at cycle 0, where no step has run, the force the loop starts from (F' =
         m_exp g, static equilibrium) and Fd = 0. The server's record and ``virtual --record``
-        are both made by this method.
+        are both made by this method. At a cycle the PC did not see, ``zad`` and ``z'meas`` are
+        NaN (no measurement came, no command left); the model's z and the steps' forces are there.
         """
         i = k * self.every - 1
         if k == 0 or i >= self.steps_done:
@@ -79,23 +102,26 @@ class TrialRecord:
                 f, fd)
 
     def e_rms_rel(self) -> float:
-        """RMS(e_track) / max|z| over the trial (the paper's relative tracking error)."""
-        e = self.e_track[: self.cycles_done]
+        """RMS(e_track) / max|z| over the cycles the PC saw (the paper's relative tracking error)."""
+        idx = self.seen_cycles()
+        e = self.e_track[idx]
         return float(np.sqrt(np.mean(e * e)) / np.max(np.abs(self.z_cycle[: self.cycles_done])))
 
     def e_rms_by_direction(self) -> tuple[float, float]:
-        """RMS(e_track) (m) while the interface moves down, and while it moves up."""
+        """RMS(e_track) (m) while the interface moves down, and while it moves up (cycles seen)."""
         c = self.cycles_done
         if c < 3:
             return float("nan"), float("nan")
         v = np.gradient(self.z_cycle[:c])
         e = self.e_track[:c]
+        if self.missed:
+            v, e = v[self.seen[:c]], e[self.seen[:c]]
         down, up = e[v < 0], e[v > 0]
         rms = lambda x: float(np.sqrt(np.mean(x * x))) if x.size else float("nan")  # noqa: E731
         return rms(down), rms(up)
 
     def e_max(self) -> float:
-        return float(np.max(np.abs(self.e_track[: self.cycles_done])))
+        return float(np.max(np.abs(self.e_track[self.seen_cycles()])))
 
     def npc_max_force(self) -> float:
         return float(np.max(np.abs(self.force_damping[: self.steps_done]), initial=0.0))
@@ -118,6 +144,7 @@ FLAG_GAP = 4  # IPOC gap before this datagram
 FLAG_STALE = 8  # duplicate or old IPOC
 FLAG_OPERATOR = 16  # an operator's action (stop, abort, hold, release) took effect at this row
 FLAG_HELD = 32  # the operator holds the campaign before its next trial
+FLAG_MISSED = 64  # a cycle the PC did not see (virtual record): no measurement, no command
 
 TRIAL_PHASE = 1
 
@@ -128,7 +155,8 @@ def trial_rows(rec: TrialRecord, trial: int, t0_s: float = 0.0, ipoc0: int = 0) 
     rows = np.full((n, len(COLUMNS)), np.nan)
     for k in range(n):
         t, z, zad, zm, f, fd = rec.row(k)
-        rows[k] = (ipoc0 + k, t0_s + t, TRIAL_PHASE, trial, k, z, zad, zm, f, fd, np.nan, 0)
+        rows[k] = (ipoc0 + k, t0_s + t, TRIAL_PHASE, trial, k, z, zad, zm, f, fd, np.nan,
+                   0 if rec.seen[k] else FLAG_MISSED)
     return rows
 
 

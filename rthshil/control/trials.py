@@ -56,7 +56,8 @@ class TrialResult:
     repeated: bool = False  # aborted and run again (spoiled by the host, not by the experiment)
     commands_clipped: int = 0  # commands zad bounded to z0 +- the command limit
     nonfinite_measurements: int = 0  # z'meas that were NaN: the last command was held
-    contact_onset_s: float | None = None  # first contact, from F' (rthshil.alignment.contact_onset)
+    contact_onset_s: float | None = None  # first contact, from F' (rthshil.control.alignment.contact_onset)
+    missed_cycles: int = 0  # cycles the PC did not see (datagram lost or late): caught up, not measured
     # delay-aware ILC (ilc.align): the measurement-side delay learned with, and the error at the robot
     measurement_delay_ms: float | None = None
     e_rms_rel_aligned: float | None = None
@@ -76,7 +77,7 @@ def summarize_trial(trial: int, rec: TrialRecord, z0: float, dt: float, cycles: 
     return TrialResult(trial, rec.e_rms_rel() if n > 2 else math.nan, rec.e_max() if n else math.nan,
                        rec.npc_max_force(), rec.npc_energy(dt), dev, completed, learned, stable, down, up,
                        invalid_force_samples, reason, rec.steps_done * dt, commands_clipped=rec.command_clipped,
-                       nonfinite_measurements=rec.faults,
+                       nonfinite_measurements=rec.faults, missed_cycles=rec.missed,
                        contact_onset_s=contact_onset(rec.t_step[: rec.steps_done], rec.force_meas[: rec.steps_done],
                                                      rec.force_start))
 
@@ -218,7 +219,7 @@ class TrialDriver:
         result = summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, self._invalid)
         if loop.scenario.ilc.align != "none" and rec.cycles_done > 2:
             c = rec.cycles_done
-            e = aligned_error(rec.t_cycle[:c], rec.z_cycle[:c], rec.z_meas[:c], loop.measurement_delay_s)
+            e = aligned_error(rec.t_cycle[:c], rec.z_cycle[:c], rec.filled(rec.z_meas), loop.measurement_delay_s)
             result.measurement_delay_ms = loop.measurement_delay_s * 1e3
             result.e_rms_rel_aligned = float(np.sqrt(np.mean(e * e)) / np.max(np.abs(rec.z_cycle[:c])))
         result.repeated = repeat

@@ -41,7 +41,7 @@ from ..rsi.listener import Listener
 from ..rsi.rths import RthsTask
 from ..rsi.runner import ServerRunner
 from ..rsi.server import RsiServer
-from ..rsi.settings import ForceChannel
+from ..rsi.settings import ForceChannel, TrialHealth
 from ..studies.virtual import CampaignResult
 from ..transfer.registry import actuator_kind
 from ..transfer.settings import TransferSettings
@@ -108,8 +108,9 @@ class TrialMarks(Listener):
 
 
 # The loopback runs on a laptop, not a real-time host: the force-age rule is sized to what such a
-# host shows (README, "A main job that survives a loaded laptop"): a sample 150 ms old spoils the
-# trial, which is aborted and run again, up to a fifth of the campaign's trials (at least 3).
+# host shows (docs/loopback.md, "A main job that survives a loaded laptop"): a sample 150 ms old
+# spoils the trial, as does a share of late cycles or stale forces past TrialHealth's; it is
+# aborted and run again, up to as many times as the campaign has trials.
 LOOPBACK_FORCE_FAULT_S = 0.15
 
 
@@ -130,7 +131,7 @@ async def run_loopback(scenario: Scenario, transfer: TransferSettings, trials: i
                        period: CommandPeriod = DEFAULT_PERIOD, record: str | None = None, settle_s: float = 0.5,
                        return_s: float = 1.0, progress=None, timeout: int = 100, force: ForceChannel | None = None,
                        monitor: Callable[[RsiServer, Emulator], Listener] | None = None,
-                       space: str = "cartesian") -> LoopbackResult:
+                       space: str = "cartesian", health: TrialHealth = TrialHealth()) -> LoopbackResult:
     """Trials of ``scenario`` on the emulated ``transfer`` system (its actuator, its delays each side
     and the KR C4's imperfections) at the command ``period`` (the RSI cycle).
 
@@ -143,9 +144,9 @@ async def run_loopback(scenario: Scenario, transfer: TransferSettings, trials: i
     bus, dev_bus = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
     sensor = FTSensor(bus)
     force = force or ForceChannel(component=2, offset_n=scenario.static_interface_force_n,
-                                  fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=max(3, trials // 5))
+                                  fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
     task = RthsTask(scenario, sensor, trials, settle_s, return_s, force, period=period, space=space,
-                    arm=transfer.actuator)
+                    arm=transfer.actuator, health=health)
     emu = Emulator(eth, EmulatorSettings(server=("127.0.0.1", 0), actuator=transfer.actuator,
                                          actuator_options=transfer.actuator_options,
                                          pre_delay_s=transfer.pre_delay_s, post_delay_s=transfer.post_delay_s,

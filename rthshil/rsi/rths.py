@@ -10,13 +10,16 @@ robot's cycle (:class:`~rthshil.model.period.CommandPeriod`): 4 integrator steps
 4 ms, 12 at 12 ms.
 
 A trial starts only when the sensor delivers. A trial the host spoils (a force sample older than
-``fault_after_s``) is aborted, never learned from, and run again, up to ``max_repeats`` times in
-a campaign; one more, and the task faults and the robot is stopped (a dead or failing sensor).
+``fault_after_s``; more of its cycles late or missed, or of its force samples stale, than
+:class:`~rthshil.rsi.settings.TrialHealth` allows) is aborted, never learned from, and run again,
+up to ``max_repeats`` times in a campaign; one more, and the task faults and the robot is
+stopped (a dead or failing sensor, a host that cannot keep up).
 """
 
 from __future__ import annotations
 
 import logging
+from dataclasses import asdict
 from typing import Sequence
 
 from ..control.hybrid import HybridLoop
@@ -27,7 +30,7 @@ from ..protocol.codec import RobMessage
 from .axis import AxisCorrection
 from .forces import ForceSteps
 from .forcesource import ForceSource
-from .settings import JOINTS, ForceChannel
+from .settings import JOINTS, ForceChannel, TrialHealth
 from .tasks import NAN, NO_ROW, ZERO, Progress
 
 log = logging.getLogger("rthshil.task")
@@ -47,7 +50,8 @@ class RthsTask:
 
     def __init__(self, scenario: Scenario, sensor: ForceSource, trials: int = 20, settle_s: float = 1.0,
                  return_s: float = 2.0, force: ForceChannel = ForceChannel(), command_limit_m: float = 0.05,
-                 period: CommandPeriod = DEFAULT_PERIOD, space: str = "cartesian", arm: str = "kr16"):
+                 period: CommandPeriod = DEFAULT_PERIOD, space: str = "cartesian", arm: str = "kr16",
+                 health: TrialHealth = TrialHealth()):
         if space not in ("cartesian", "axis"):
             raise ValueError(f"correction space must be cartesian or axis, got {space!r}")
         self.space, self.arm = space, arm
@@ -66,11 +70,18 @@ class RthsTask:
         self.fault: str | None = None
         self.forces = ForceSteps(sensor, force, self.dt, period.steps, self.scenario.static_interface_force_n)
         self._row: tuple[float, ...] = NO_ROW
-        self.spoiled_trials = 0  # trials the host spoiled (a stale sensor): counted against max_repeats
+        self.spoiled_trials = 0  # trials the host spoiled (a stale sensor, a starved host): against max_repeats
+        self.health = health
+        steps = self.scenario.trial_steps
+        self._late_limit = health.max_late_share * self.scenario.trial_cycles  # cycles
+        self._stale_limit = health.max_stale_force_share * steps  # steps
+        self._late = 0  # cycles late or missed in the present trial
+        self.repeats_by_cause: dict[str, int] = {}
 
-    def _spoil(self, reason: str) -> None:
+    def _spoil(self, reason: str, cause: str) -> None:
         """Abort the trial the host spoiled and run it again; past ``max_repeats``, a fault."""
         driver = self.driver
+        self.repeats_by_cause[cause] = self.repeats_by_cause.get(cause, 0) + 1
         if self.spoiled_trials >= self.force.max_repeats:
             self.fault = f"{reason} (trial {driver.trial}; {self.spoiled_trials} trials repeated already)"
             driver.abort_trial(reason)
@@ -130,7 +141,23 @@ class RthsTask:
         return out
 
     # -- the cycle ---------------------------------------------------------------------------------
-    def on_cycle(self, msg: RobMessage, t_robot: float, cycles: int, t_arrival: float) -> tuple[float, ...]:
+    def _starved(self, late: int, cycles: int) -> str | None:
+        """Why the host spoiled the trial running (:class:`~rthshil.rsi.settings.TrialHealth`), or None."""
+        if self.loop.record.cycles_done <= 1:
+            self._late = 0  # a new trial
+        self._late += late + cycles - 1
+        cycles_run = self.scenario.trial_cycles
+        if self._late > self._late_limit:
+            return (f"the host starved the trial: {self._late} of its {cycles_run} cycles late or missed "
+                    f"(more than {self.health.max_late_share:.1%})")
+        stale = self.driver.invalid_force_samples
+        if stale > self._stale_limit:
+            return (f"the host starved the trial: {stale} of its {self.scenario.trial_steps} force samples stale "
+                    f"(more than {self.health.max_stale_force_share:.1%})")
+        return None
+
+    def on_cycle(self, msg: RobMessage, t_robot: float, cycles: int, t_arrival: float,
+                 late: int = 0) -> tuple[float, ...]:
         pose = msg.pose("RIst")
         driver = self.driver
         if pose is None:
@@ -147,10 +174,13 @@ class RthsTask:
             if invalid:
                 driver.count_invalid_forces(invalid)
         ready = self.forces.ready(t_arrival) if driver.phase == "settle" else True  # a trial starts when the sensor delivers
-        spoiled = self.forces.spoiled
+        spoiled, cause = self.forces.spoiled, "sensor"
         if spoiled is not None:
             self.forces.spoiled = None
-            self._spoil(spoiled)
+        elif driver.phase == "trial":
+            spoiled, cause = self._starved(late, cycles), "starved"
+        if spoiled is not None:
+            self._spoil(spoiled, cause)
             self._row = (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
             return self._hold()
         zad = driver.cycle(pose[2] * 1e-3, forces, cycles, ready)
@@ -187,5 +217,6 @@ class RthsTask:
     def summary(self) -> dict:
         return {"task": self.name, "phase": self.phase, "command_period_s": self.scenario.solver.command_period_s,
                 "fault": self.fault, "repeated_trials": self.driver.repeats, "held": self.driver.held,
+                "repeated_by_cause": dict(self.repeats_by_cause), "health": asdict(self.health),
                 "force_age_us": self.forces.age.percentiles((50, 99, 99.9, 99.99)),
                 "trials": [r.as_dict() for r in self.results]}

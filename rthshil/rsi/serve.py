@@ -73,7 +73,8 @@ async def serve(cfg: ServeConfig, run: ServeRun,
             assert run.scenario is not None
             task = RthsTask(run.scenario, sensor, run.trials or cfg.experiment.trials, cfg.experiment.settle_s,
                             cfg.experiment.return_s, cfg.sensor.force, period=period,
-                            space=run.ethernet.correction_space(), arm=cfg.experiment.arm)
+                            space=run.ethernet.correction_space(), arm=cfg.experiment.arm,
+                            health=cfg.experiment.health)
         record = run.record or (str(cfg.path(srv.record_dir) / f"serve-{run.task}-{time.strftime('%Y%m%d-%H%M%S')}.csv")
                                 if run.task == "rths" else None)
         server = RsiServer(run.ethernet, task, run.robot, cfg.limits, period, srv.watchdog_ms * 1e-3, srv.message)

@@ -224,11 +224,11 @@ class RsiServer(asyncio.DatagramProtocol):
                 return
         if clock.last_ipoc is None:  # the session's first datagram: RSI_ON
             self._start_session(msg, addr)
-        self._follow_delay(msg, cycles)
+        late = self._follow_delay(msg, cycles)
         if not stale:
             clock.accept(ipoc)
             self.last_arrival = t_ns * 1e-9
-            corr = self._correction(msg, cycles)
+            corr = self._correction(msg, cycles, late)
             bounded, clipped, nonfinite = self.guard.bound(corr, self.last_corr)
             if nonfinite:  # NaN or inf: the last value kept, and stop
                 self.fault = self.fault or "non-finite correction"
@@ -239,13 +239,13 @@ class RsiServer(asyncio.DatagramProtocol):
             self.last_corr = bounded
         self._reply(ipoc, addr, t_ns, flags)
 
-    def _correction(self, msg: RobMessage, cycles: int) -> list[float] | tuple[float, ...]:
+    def _correction(self, msg: RobMessage, cycles: int, late: int) -> list[float] | tuple[float, ...]:
         """The task's correction for this datagram; the last one once stopped (Stop is sent)."""
         if self.stop:
             return self.last_corr
         task = self.task
         try:
-            corr = task.on_cycle(msg, self.robot_time, cycles, self.last_arrival)  # type: ignore[arg-type]
+            corr = task.on_cycle(msg, self.robot_time, cycles, self.last_arrival, late)  # type: ignore[arg-type]
         except Exception as exc:  # a task error must not end the loop: stop the robot
             self.fault = self.fault or f"task error: {exc!r}"
             corr = self.last_corr
@@ -282,17 +282,21 @@ class RsiServer(asyncio.DatagramProtocol):
             except OSError:
                 self._count("connect_failed")
 
-    def _follow_delay(self, msg: RobMessage, cycles: int) -> None:
+    def _follow_delay(self, msg: RobMessage, cycles: int) -> int:
+        """The robot's late packets since its last datagram (its ``Delay`` count, where it sends one)."""
         delay = msg.values.get("Delay")
+        late = 0
         if isinstance(delay, int):
             last = self._last_delay
             if last is not None and delay > last:
                 if delay - last <= cycles + 1:
-                    self.counters.robot_late += delay - last
+                    late = delay - last
+                    self.counters.robot_late += late
                 else:
                     self.counters.delay_anomalies += 1
-                    return  # not a count the controller can have made in that time: not followed
+                    return 0  # not a count the controller can have made in that time: not followed
             self._last_delay = delay
+        return late
 
     # -- housekeeping (off the hot path) ------------------------------------------------------------
     def operator(self, action: str, source: str = "monitor") -> tuple[bool, str]:

@@ -168,12 +168,37 @@ class SensorSection:
 
 
 @dataclass(frozen=True)
+class TrialHealth:
+    """When a trial was spoiled by the host, not by the experiment: it is not learned from and is
+    run again, like a trial with a stale sensor (counted against ``[sensor.force] max_repeats``).
+
+    ``max_late_share``: the share of the trial's command cycles that were late, the robot holding
+    its last correction (its ``Delay`` count) or the PC missing the robot's datagram (an IPOC
+    gap). ``max_stale_force_share``: the share of the trial's 1 ms steps whose force sample was
+    older than ``[sensor.force] stale_after_s``. The defaults come from loopbacks on the 2-core
+    machine: idle, and beside a process that keeps one core busy, no trial passed 4 % late or 3 %
+    stale; beside the full test suite the trials that spoiled the next ones' learning had 2.6-10 %
+    late or 12-16 % stale, the ones that did not at most 2 % and 6 % (docs/loopback.md).
+    """
+
+    max_late_share: float = 0.03
+    max_stale_force_share: float = 0.10
+
+    def __post_init__(self) -> None:
+        for name in ("max_late_share", "max_stale_force_share"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 < v <= 1.0):
+                raise ConfigError(f"'experiment.health.{name}' must be a share in (0, 1], got {v!r}")
+
+
+@dataclass(frozen=True)
 class ExperimentSection:
     scenario: str = "kist-table2"
     arm: str = "kr16"  # the robot model whose inverse kinematics turn Z into axis corrections (AK configs)
     trials: int = 20
     settle_s: float = 1.0
     return_s: float = 2.0
+    health: TrialHealth = field(default_factory=TrialHealth)
 
 
 @dataclass(frozen=True)

@@ -53,8 +53,10 @@ class Task(Protocol):
     finished: bool
     fault: str | None
 
-    def on_cycle(self, msg: RobMessage, t_robot: float, cycles: int, t_arrival: float) -> tuple[float, ...]:
-        """The correction for this datagram (mm and deg, or deg per axis)."""
+    def on_cycle(self, msg: RobMessage, t_robot: float, cycles: int, t_arrival: float,
+                 late: int = 0) -> tuple[float, ...]:
+        """The correction for this datagram (mm and deg, or deg per axis); ``late``: the robot's late
+        packets since its last datagram (its ``Delay``), the cycles it held its last correction."""
         ...
 
     def on_link_lost(self) -> None:
@@ -147,7 +149,7 @@ class HoldTask(TrialFreeTask):
         self.fault: str | None = None
         self.cycles = 0
 
-    def on_cycle(self, msg, t_robot, cycles, t_arrival):
+    def on_cycle(self, msg, t_robot, cycles, t_arrival, late=0):
         self.cycles += 1
         if self.duration is not None and t_robot >= self.duration:
             self.finished = True
@@ -198,7 +200,7 @@ class SineTask(TrialFreeTask):
         v = s.amplitude_deg * self._fade(t) * math.sin(2.0 * math.pi * s.axis_frequency_hz * t)
         return tuple(v if on else 0.0 for on in self._joint)
 
-    def on_cycle(self, msg, t_robot, cycles, t_arrival):
+    def on_cycle(self, msg, t_robot, cycles, t_arrival, late=0):
         if self.space == "axis":
             corr = self.command_axes(t_robot)
             self.commanded.append((t_robot, *corr))

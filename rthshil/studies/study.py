@@ -156,7 +156,7 @@ def symptoms(trials: int = 25, changes: dict[str, Any] | None = None) -> dict:
         d = r.as_dict()
         out[name] = {
             "trials": n,
-            "zmeas_ringing_mm": {k: _highpass_rms_mm(t, rec.z_meas, *w) for k, w in windows.items()},
+            "zmeas_ringing_mm": {k: _highpass_rms_mm(t, rec.filled(rec.z_meas), *w) for k, w in windows.items()},
             "reference_ringing_mm": {k: _highpass_rms_mm(t, zr, *w) for k, w in windows.items()},
             "e_rms_moving_down_mm": rec.e_rms_by_direction()[0] * 1e3,
             "e_rms_moving_up_mm": rec.e_rms_by_direction()[1] * 1e3,

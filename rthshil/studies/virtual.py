@@ -50,7 +50,8 @@ class CampaignResult:
     datagrams_lost: dict | None = None  # virtual: transfer.controller.datagram_loss's count
 
     def fidelity(self) -> dict[str, float]:
-        """The final trial against the reference: z'meas vs z_ref, F'ad vs F_ref (RMS)."""
+        """The final trial against the reference: z'meas vs z_ref (the cycles the PC saw), F'ad vs
+        F_ref (RMS)."""
         ref, rec = self.reference, self.last
         if ref is None:
             return {}
@@ -58,8 +59,9 @@ class CampaignResult:
         c = rec.cycles_done
         z_ref = ref.z[: c * every : every][:c]
         n = rec.steps_done
+        idx = rec.seen_cycles()
         return {
-            "z_meas_vs_ref_rms_m": float(np.sqrt(np.mean((rec.z_meas[:c] - z_ref) ** 2))),
+            "z_meas_vs_ref_rms_m": float(np.sqrt(np.mean((rec.z_meas[idx] - z_ref[idx]) ** 2))),
             "force_vs_ref_rms_n": float(np.sqrt(np.mean((rec.force_ad[:n] - ref.force[:n]) ** 2))),
         }
 

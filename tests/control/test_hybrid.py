@@ -96,3 +96,24 @@ def test_a_trial_has_n_plus_one_cycles_and_learning_happens_at_its_end(table1):
         loop.cycle(loop.z0, [f0] * 4)
     rec = loop.end_trial()
     assert rec.cycles_done == 1001 and np.any(loop.ilc.delta != 0.0)
+
+
+def test_a_cycle_the_pc_did_not_see_is_marked_not_recorded_as_perfect_tracking(table1):
+    from rthshil.control.record import COL, FLAG_MISSED, trial_rows
+
+    loop = _loop(table1)
+    f0 = table1.static_interface_force_n
+    loop.cycle(loop.z0, ())
+    loop.cycle(loop.z0 - 1e-5, [f0] * 4)
+    loop.cycle(loop.z0 - 3e-5, [f0] * 8)  # the datagram of cycle 2 was lost
+    rec = loop.record
+    assert list(rec.seen[:4]) == [True, True, False, True] and rec.missed == 1
+    assert np.isnan(rec.e_track[2]) and np.isnan(rec.z_meas[2]) and np.isnan(rec.z_command[2])
+    assert rec.z_cycle[2] == rec.z[8]  # the model's own z at t_2 is known
+    assert np.isfinite(rec.e_rms_rel()) and rec.e_max() == max(abs(rec.e_track[k]) for k in (0, 1, 3))
+    rows = trial_rows(rec, 1)
+    assert rows[2, COL["flags"]] == FLAG_MISSED and np.isnan(rows[2, COL["z_meas_m"]])
+    assert rows[1, COL["flags"]] == 0 and rows[3, COL["flags"]] == 0
+    # what Eq. 1 learns from fills the cycle in from its neighbours, not with a perfect 0
+    filled = rec.filled(rec.e_track)
+    assert filled[2] == pytest.approx(0.5 * (rec.e_track[1] + rec.e_track[3])) and filled[2] != 0.0

@@ -48,14 +48,16 @@ class CellSensor:
         return {"replies": 0}
 
 
-def server_trial(scenario, delay_s, cycle_s=0.004, trials=1, inject=None, task=None, max_cycles=20_000, hook=None):
+def server_trial(scenario, delay_s, cycle_s=0.004, trials=1, inject=None, task=None, max_cycles=20_000, hook=None,
+                 late=None, cell=None):
     """Run ``trials`` rths trials (or ``task``) through the real server against the cell.
 
     ``inject``: {k: [bytes, ...]} datagrams sent from the robot's address just before datagram k.
     ``hook(k, server)`` is called before datagram k (a test's housekeeping), and with k = -1 at
-    the end. Returns (the trial rows of the server's record, the task, the server)."""
+    the end. ``late(k)``: the robot's ``Delay`` count at datagram k (its late packets so far; 0).
+    Returns (the trial rows of the server's record, the task, the server)."""
     period = CommandPeriod(cycle_s)
-    cell = Cell(CartesianMotion("ideal"), delay_s, delay_s, cycle_s, scenario)
+    cell = cell or Cell(CartesianMotion("ideal"), delay_s, delay_s, cycle_s, scenario)
     task = task or RthsTask(scenario, CellSensor(cell), trials=trials, settle_s=0.0, return_s=0.0,
                             force=ForceChannel(), period=period)
     now = [0]
@@ -76,7 +78,8 @@ def server_trial(scenario, delay_s, cycle_s=0.004, trials=1, inject=None, task=N
             server.datagram_received(extra, ("127.0.0.1", 50000))
         z = START_Z_MM + cell.measured_offset_mm(t)[2]
         n = len(tr.replies)
-        server.datagram_received(ROB.format(x=1200.0, z=z, sol=START_Z_MM + corr, delay=0, ipoc=1000 + k * step).encode(),
+        server.datagram_received(ROB.format(x=1200.0, z=z, sol=START_Z_MM + corr, delay=late(k) if late else 0,
+                                            ipoc=1000 + k * step).encode(),
                                  ("127.0.0.1", 50000))
         if len(tr.replies) > n:
             corr = float(re.search(r'<RKorr [^>]*Z="([-0-9.e]+)"', tr.replies[-1]).group(1))

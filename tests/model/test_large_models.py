@@ -181,4 +181,4 @@ def test_the_model_command_writes_a_scenario_that_runs(tmp_path):
     assert out["trials"][0]["completed"] and np.isfinite(out["trials"][0]["e_rms_rel"])
     bad = subprocess.run([sys.executable, "-m", "rthshil", "model", "shear-building", "--dofs", "0", "--out",
                           str(tmp_path / "x")], capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "at least 1 storey" in bad.stderr
+    assert bad.returncode == 2 and "--dofs: must be at least 1" in bad.stderr

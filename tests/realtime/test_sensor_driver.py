@@ -186,3 +186,27 @@ async def test_valid_sample_at_skips_invalid_samples():
         return sensor
 
     await _with_sensor("validat", {"faults": Faults()}, body, reply_timeout_s=0.003)
+
+
+async def test_a_reply_that_comes_after_its_poll_timed_out_is_discarded_not_taken_for_the_next():
+    """The protocol has no sequence numbers: a late reply must never become the next poll's reading.
+    The simulated wrench is a ramp in time, so a stale reading shows a value older than its stamp."""
+    import time
+
+    t0 = time.monotonic()
+    rate = 500.0  # N/s: a reading 2 ms or more out of date is 1 N or more low
+
+    async def body(sensor, sim):
+        sensor.start_polling()
+        await asyncio.sleep(0.4)
+        return sensor
+
+    sensor = await _with_sensor("late", {"wrench": lambda: (0.0, 0.0, 20.0 + rate * (time.monotonic() - t0), 0, 0, 0),
+                                         "noise_counts": 0.0, "faults": Faults(late_every=25, late_s=0.006)}, body)
+    c = sensor.counters
+    assert c["timeouts"] >= 5 and c["late_replies"] >= c["timeouts"] - 2  # each late reply seen and discarded
+    valid = [s for s in sensor.samples() if s.valid]
+    assert len(valid) > 200
+    # a reading is of the instant its request left (the device samples when it gets it), never older
+    lag = [(20.0 + rate * (s.t - t0)) - s.wrench[2] for s in valid]
+    assert max(lag) < 0.5, f"a stale reading: {max(lag) / rate * 1e3:.1f} ms old"

@@ -73,7 +73,7 @@ class _Step(TrialFreeTask):
         self.values = list(values)
         self.calls = []
 
-    def on_cycle(self, msg, t_robot, cycles, t_arrival):
+    def on_cycle(self, msg, t_robot, cycles, t_arrival, late=0):
         self.calls.append((msg.ipoc, t_robot, cycles))
         return self.values.pop(0) if self.values else (0.0,) * 6
 
