@@ -48,8 +48,9 @@ def test_a_task_without_its_correction_channel_refuses_to_start_naming_the_eleme
     for axis, n in zip("XYZABC", range(1, 7)):
         text = text.replace(f'TAG="RKorr.{axis}"', f'TAG="AK.A{n}"' if task == "sine" else f'TAG="Out.{axis}"')
     ak.write_text(text)
+    can = ["--can", "virtual:none"] if task == "rths" else []
     proc = subprocess.run([sys.executable, "-m", "rthshil", "serve", "--task", task, "--ethernet-config", str(ak),
-                           "--listen", "127.0.0.1:0", "--can", "virtual:none", "--duration", "1"],
+                           "--listen", "127.0.0.1:0", *can, "--duration", "1"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     assert f"the {task} task corrects through" in proc.stderr and '<ELEMENT TAG="RKorr.Z"' in proc.stderr

@@ -21,11 +21,11 @@ def _rthshil(*args, timeout=60):
     (["serve", "--config", "."], "is a folder"),
     (["serve", "--task", "rths", "--can", "virtual:nobody-here", "--listen", "127.0.0.1:0"], "no force sensor answers"),
     (["serve", "--task", "rths", "--can", "nosuchbus:x", "--listen", "127.0.0.1:0"], "no CAN bus nosuchbus:x"),
-    (["virtual", "--trials", "0"], "--trials must be positive"),
-    (["virtual", "--delay-ms", "-5", "--trials", "1"], "zero or more"),
-    (["loopback", "--trials", "0"], "--trials must be positive"),
+    (["virtual", "--trials", "0"], "--trials: must be at least 1"),
+    (["virtual", "--delay-ms", "-5", "--trials", "1"], "--delay-ms: must be at least 0"),
+    (["loopback", "--trials", "0"], "--trials: must be at least 1"),
     (["loopback", "--delay-ms", "0", "--trials", "1"], "at least one cycle"),
-    (["bench", "latency", "--emulate", "--duration", "0"], "--duration must be positive"),
+    (["bench", "latency", "--emulate", "--duration", "0"], "--duration: must be above 0"),
 ])
 def test_bad_settings_end_in_one_line_naming_them_and_exit_code_2(args, message):
     proc, _ = _rthshil(*args)
