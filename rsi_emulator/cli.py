@@ -17,7 +17,7 @@ from rthshil.model.scenario import load_scenario
 from rthshil.model.settings import MOTION_MODELS
 from rthshil.protocol.cycle import CYCLES_MS, DEFAULT_CYCLE_MS, rsi_period
 from rthshil.protocol.ethernet import load_ethernet_config
-from rthshil.transfer.registry import ACTUATORS, actuator_options
+from rthshil.transfer.registry import ACTUATORS, actuator_kind, actuator_options
 
 from .emulator import Emulator, EmulatorSettings
 
@@ -25,7 +25,8 @@ from .emulator import Emulator, EmulatorSettings
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="rsi-emulator", description=__doc__)
     p.add_argument("--server", default="127.0.0.1:49152", help="HOST:PORT of the RSI server")
-    p.add_argument("--actuator", default="ideal", choices=ACTUATORS)
+    p.add_argument("--actuator", choices=ACTUATORS,
+                   help="the robot (default: ideal; kr16 with an Ethernet config of axis corrections)")
     p.add_argument("--motion-model", default="independent", choices=MOTION_MODELS)
     p.add_argument("--pre-delay-ms", type=non_negative, default=16.0, help="reply to motion, the protocol's cycle included")
     p.add_argument("--post-delay-ms", type=non_negative, default=16.0, help="motion to RIst")
@@ -57,7 +58,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 async def _run(args: argparse.Namespace) -> dict:
     cfg = load_ethernet_config(args.ethernet_config)
-    opts = actuator_options(args.actuator, args.motion_model)
+    axis = cfg.correction_space() == "axis"
+    actuator = args.actuator or ("kr16" if axis else "ideal")  # axis corrections move an arm's joints
+    if axis and not actuator_kind(actuator).arm:
+        raise ConfigError(f"{cfg.path} corrects axes (AK): --actuator {actuator} has no joints; use an arm "
+                          "(--actuator kr16 or irb120)")
+    opts = actuator_options(actuator, args.motion_model)
     signals = dict(EmulatorSettings().signals)
     for item in args.signal or []:
         tag, sep, value = item.partition("=")
@@ -68,7 +74,7 @@ async def _run(args: argparse.Namespace) -> dict:
         if not sep:
             raise ConfigError(f"--signal takes TAG=NUMBER, got '{item}'")
     settings = EmulatorSettings(
-        signals=signals, server=parse_host_port(args.server, None, "--server"), actuator=args.actuator, actuator_options=opts,
+        signals=signals, server=parse_host_port(args.server, None, "--server"), actuator=actuator, actuator_options=opts,
         pre_delay_s=args.pre_delay_ms * 1e-3, post_delay_s=args.post_delay_ms * 1e-3, jitter_s=args.jitter_ms * 1e-3,
         loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, period=rsi_period(args.cycle_ms, "--cycle-ms"),
         ipoc_step=args.ipoc_step, timeout=args.timeout, timeout_mode=args.timeout_mode,
@@ -96,7 +102,7 @@ async def _run(args: argparse.Namespace) -> dict:
             loop.add_signal_handler(sig, task.cancel)  # type: ignore[union-attr]
         except (NotImplementedError, RuntimeError):
             pass
-    print(f"rsi-emulator: {args.actuator}, pre {args.pre_delay_ms:g} ms + post {args.post_delay_ms:g} ms, "
+    print(f"rsi-emulator: {actuator}, pre {args.pre_delay_ms:g} ms + post {args.post_delay_ms:g} ms, "
           f"{args.correction} corrections, cycle {args.cycle_ms:g} ms -> {args.server}", file=sys.stderr)
     try:
         return await emu.run()

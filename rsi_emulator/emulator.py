@@ -219,8 +219,11 @@ class Emulator(asyncio.DatagramProtocol):
                         await asyncio.sleep(delay - 1.5e-3)
                     while time.monotonic() < deadline:
                         pass
-                elif delay > 0:
-                    await asyncio.sleep(delay)
+                else:
+                    # late or not, let the loop run first: a controller behind its deadlines that
+                    # caught up without yielding kept the server in its process from answering
+                    # (every datagram of the burst late) and stalled it for the whole burst
+                    await asyncio.sleep(delay if delay > 0 else 0)
                 # 1. the reply to the datagram of the previous cycle
                 reply = self._replies.pop(ipoc, None)
                 if self._replies:

@@ -33,6 +33,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ..base.config import ConfigError
 from ..model.settings import CompensatorSettings
 
 
@@ -216,6 +217,11 @@ class AdaptiveTimeSeries:
 
 
 def make_compensator(settings: CompensatorSettings, period_s: float) -> Compensator:
+    """The compensator of ``settings``; its delay must be known by now (``compensator.delay_s``,
+    which the transfer system's settings fill in: :meth:`rthshil.transfer.settings.TransferSettings.applied_to`)."""
+    if settings.kind != "none" and settings.delay_s is None:
+        raise ConfigError(f"compensator.kind = '{settings.kind}' needs the delay it compensates: set compensator.delay_s "
+                          "(--compensator-delay-ms; against a real KR C4, the delay rthshil bench latency measures)")
     if settings.kind == "extrapolation":
         return PolynomialExtrapolation(settings.delay_s, period_s, settings.order)
     if settings.kind == "ats":

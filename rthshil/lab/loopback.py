@@ -112,15 +112,26 @@ class TrialMarks(Listener):
 # spoils the trial, as does a share of late cycles or stale forces past TrialHealth's; it is
 # aborted and run again, up to as many times as the campaign has trials.
 LOOPBACK_FORCE_FAULT_S = 0.15
+# The simulated sensor answers from a thread of this process through python-can's virtual bus: a
+# reply passes two Python threads and the event loop, 0.75 ms at the median and beyond 2 ms (a
+# real sensor's timeout) about once in 200 polls on the 2-core machine. Each of those was a
+# timeout, and a 7 ms hole in the force samples; at 5 ms they are 1 in 2000 (docs/loopback.md).
+SIMULATED_REPLY_TIMEOUT_S = 0.005
 
 
 def loopback_transfer(scenario: Scenario, actuator: str | None, delay_s: float | None, motion_model: str | None,
                       period: CommandPeriod, space: str = "cartesian") -> TransferSettings:
     """The emulated transfer system of a loopback: the scenario's ``[transfer]`` with what the
-    command line gives instead (default actuator: the KR16), checked against the cycle."""
+    command line gives instead (default actuator: the KR16), checked against the cycle. With no
+    delay given anywhere it is 10 ms each side, or one cycle where that is longer (12 ms at
+    ``#IPO``): the controller uses a reply at its next cycle at the earliest."""
+    given = delay_s is not None or scenario.transfer.pre_delay_s is not None
+    if not given:
+        delay_s = max(0.010, period.cycle_s)
     transfer = TransferSettings.of(scenario, actuator, delay_s, motion_model, default_actuator="kr16")
     if not transfer.pre_delay_s >= period.cycle_s:
-        raise ConfigError(f"the pre-processing delay (--delay-ms) must be at least one cycle ({period.cycle_ms:g} ms): "
+        source = "--delay-ms" if scenario.transfer.pre_delay_s is None else "transfer.pre_delay_s (or --delay-ms)"
+        raise ConfigError(f"the pre-processing delay ({source}) must be at least one cycle ({period.cycle_ms:g} ms): "
                           f"the controller uses a reply at its next cycle, got {transfer.pre_delay_s * 1e3:g}")
     if space == "axis" and not actuator_kind(transfer.actuator).arm:
         raise ConfigError(f"--space axis moves joints: --actuator {transfer.actuator} has none (use kr16 or irb120)")
@@ -139,10 +150,11 @@ async def run_loopback(scenario: Scenario, transfer: TransferSettings, trials: i
     ``space="axis"``: the link carries axis corrections (AK), the PC turns the interface's
     command into joint offsets by the arm's inverse kinematics, the emulator moves the joints."""
     controller = transfer.controller
+    scenario = transfer.applied_to(scenario)
     eth = load_ethernet_config(default_config_path(space))
     channel = f"rthshil-loopback-{next(_channels)}"
     bus, dev_bus = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
-    sensor = FTSensor(bus)
+    sensor = FTSensor(bus, reply_timeout_s=SIMULATED_REPLY_TIMEOUT_S)
     force = force or ForceChannel(component=2, offset_n=scenario.static_interface_force_n,
                                   fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
     task = RthsTask(scenario, sensor, trials, settle_s, return_s, force, period=period, space=space,

@@ -101,7 +101,9 @@ class CompensatorSettings:
     """``[compensator]`` of a scenario (SI units)."""
 
     kind: Literal["none", "extrapolation", "ats"] = "none"
-    delay_s: float = 0.02  # the delay to compensate (extrapolation), or ATS's start (a1)
+    # the delay to compensate (extrapolation), or ATS's start (a1); unset: the transfer system's
+    # own round trip (pre + post), which the virtual experiment and the loopback know
+    delay_s: float | None = None
     # extrapolation: polynomial order. Inside the RTHS loop the higher orders amplify the contact's
     # kinks (kist-table1, tau = 20 ms, trial 1 without ILC: order 1 1.1e-3, 2 3.7e-3, 3 diverging)
     order: int = 1
@@ -117,7 +119,7 @@ class CompensatorSettings:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ConfigError(f"compensator.kind must be one of {', '.join(KINDS)}, got '{self.kind}'")
-        if not (math.isfinite(self.delay_s) and 0.0 <= self.delay_s <= 0.5):
+        if self.delay_s is not None and not (math.isfinite(self.delay_s) and 0.0 <= self.delay_s <= 0.5):
             raise ConfigError(f"compensator.delay_s must lie in [0, 0.5] s, got {self.delay_s}")
         if not 0 <= self.order <= 5:
             raise ConfigError(f"compensator.order must be 0..5, got {self.order}")
@@ -132,7 +134,7 @@ class CompensatorSettings:
                 raise ConfigError(f"compensator.{name} must be zero or more, got {v}")
         if self.adapt_trials < 0:
             raise ConfigError(f"compensator.adapt_trials must be zero or more, got {self.adapt_trials}")
-        if self.kind == "ats" and self.delay_s > self.a1_max_s:
+        if self.kind == "ats" and self.delay_s is not None and self.delay_s > self.a1_max_s:
             raise ConfigError("compensator.delay_s is ATS's starting a1 and must not exceed a1_max_s")
 
 

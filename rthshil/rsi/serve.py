@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, replace
 from typing import Any, Callable
 
+from ..base.config import ConfigError
 from ..control.record import RecordWriter
 from ..model.scenario import Scenario
 from ..protocol.ethernet import EthernetConfig
@@ -48,6 +49,11 @@ def check(cfg: ServeConfig, run: ServeRun) -> None:
     if run.task == "rths":
         space = run.ethernet.correction_space()
         require_channels(run.ethernet, "rths", RthsTask.AXIS_NEEDS if space == "axis" else RthsTask.needs)
+        comp = run.scenario.compensator if run.scenario is not None else None
+        if comp is not None and comp.kind != "none" and comp.delay_s is None:
+            raise ConfigError(f"compensator.kind = '{comp.kind}' against a real KR C4 needs the delay to compensate: "
+                              "measure the link with rthshil bench latency --target ROBOT and set compensator.delay_s "
+                              "to it in the scenario file (--scenario)")
 
 
 async def serve(cfg: ServeConfig, run: ServeRun,

@@ -72,14 +72,20 @@ class Counters:
 
 def require_channels(config: EthernetConfig, task: str, needs) -> None:
     """A task that needs a correction channel the config does not receive refuses to start,
-    naming the element to add: never a silent run that moves nothing."""
+    naming the element to add (or, on a config of axis corrections, the option that runs the
+    task in joint space): never a silent run that moves nothing."""
     tags = config.receive_tags()
     missing = [t for t in needs if t not in tags]
     if missing:
         rows = "; ".join(f'<ELEMENT TAG="{t}" TYPE="DOUBLE" INDX="{"XYZABC".index(t[-1]) + 1}" HOLDON="1" />'
+                         if t.startswith("RKorr.") else f'<ELEMENT TAG="{t}" TYPE="DOUBLE" HOLDON="1" />'
                          for t in missing)
+        hint = ""
+        if config.correction_space() == "axis" and any(t.startswith("RKorr.") for t in missing):
+            hint = (f"; this config corrects axes (AK): run the {task} task in joint space instead"
+                    + (" with --axes A1[,A2...]" if task == "sine" else ""))
         raise ConfigError(f"the {task} task corrects through {', '.join(missing)}, which the RECEIVE part of "
-                          f"{config.path} does not list: add {rows} (and wire it to POSCORR in the signal flow)")
+                          f"{config.path} does not list: add {rows} (and wire it to POSCORR in the signal flow){hint}")
 
 
 def resolve_robot(host: str | None) -> str | None:

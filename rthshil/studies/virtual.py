@@ -103,6 +103,7 @@ class VirtualExperiment:
     """Runs trials of the hybrid loop against a simulated plant (delays, actuator, specimen)."""
 
     def __init__(self, scenario: Scenario, transfer: TransferSettings, divergence_limit_m: float = 0.05):
+        scenario = transfer.applied_to(scenario)
         self.scenario = scenario
         self.transfer = transfer
         self.loop = HybridLoop(scenario)

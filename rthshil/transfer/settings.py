@@ -57,3 +57,17 @@ class TransferSettings:
         mm = motion_model or spec.motion_model
         opts = arm_options(replace(spec, actuator=name, motion_model=mm)) if _is_arm(name) else dict(options or {})
         return cls(pre, post, name, opts, spec.controller)
+
+    @property
+    def round_trip_s(self) -> float:
+        """The delays on both sides together (s): what a compensator must make up for."""
+        return self.pre_delay_s + self.post_delay_s
+
+    def applied_to(self, scenario: Scenario) -> Scenario:
+        """The scenario with what follows from this transfer system: a compensator whose delay the
+        scenario leaves unset compensates this system's round trip."""
+        comp = scenario.compensator
+        if comp.kind != "none" and comp.delay_s is None:
+            delay = self.round_trip_s if comp.kind != "ats" else min(self.round_trip_s, comp.a1_max_s)
+            return replace(scenario, compensator=replace(comp, delay_s=delay))
+        return scenario

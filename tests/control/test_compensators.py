@@ -93,7 +93,7 @@ def test_ats_does_not_learn_from_a_robot_at_rest():
 
 
 def test_ats_ignores_a_non_finite_measurement():
-    comp = make_compensator(CompensatorSettings(kind="ats"), T)
+    comp = make_compensator(CompensatorSettings(kind="ats", delay_s=0.02), T)
     for k in range(300):
         comp.command(0.001 * k, float("nan") if k % 7 == 0 else 0.001 * k, 0.001 * k)
     assert np.all(np.isfinite(comp.a))

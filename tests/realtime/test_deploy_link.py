@@ -12,7 +12,7 @@ DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
 def test_the_shipped_configuration_runs_against_the_emulator_unchanged(tmp_path):
     out = tmp_path / "serve.json"
     server = subprocess.Popen([sys.executable, "-m", "rthshil", "serve", "--task", "sine", "--config",
-                               str(DEPLOY / "rthshil.toml"), "--robot", "127.0.0.1", "--can", "virtual:cell",
+                               str(DEPLOY / "rthshil.toml"), "--robot", "127.0.0.1",
                                "--listen", "127.0.0.1:0", "--duration", "6", "--json", str(out)],
                               stderr=subprocess.PIPE, text=True)
     line = server.stderr.readline()
