@@ -8,6 +8,7 @@ import sys
 from ..base.cliargs import count, non_negative, number, output_file, output_folder
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
+from ..rsi.settings import TrialHealth
 from ..transfer.registry import ACTUATORS
 from .common import (
     add_controller_args,
@@ -40,6 +41,14 @@ def add_parser(sub) -> None:
     p.add_argument("--plots", type=output_folder, help="folder for the PNG figures")
     p.add_argument("--realtime-priority", type=number(int, 1, 99), metavar="N",
                    help="SCHED_FIFO priority for the process and its threads, where permitted (reported in the JSON)")
+    share = number(above=0.0, maximum=1.0)
+    p.add_argument("--max-late-share", type=share, default=TrialHealth.max_late_share, metavar="SHARE",
+                   help="a trial with more of its cycles late or missed than this share is run again, not learned "
+                        "from ([experiment.health]; a busy machine may need more)")
+    p.add_argument("--max-stale-share", type=share, default=TrialHealth.max_stale_force_share, metavar="SHARE",
+                   help="the same for the share of its 1 ms steps whose force sample was stale")
+    p.add_argument("--timeout", type=count, default=100,
+                   help="late packets in a row before the emulated controller stops with RSITimeout (as a KR C4 does)")
     p.add_argument("--quiet", action="store_true")
     add_controller_args(p, learning=False)
     add_monitor_args(p)
@@ -80,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = asyncio.run(run_loopback(scenario, transfer, args.trials, period, args.record, args.settle_s,
                                           args.return_s, None if args.quiet else print_progress,
-                                          space=args.space, monitor=monitor))
+                                          timeout=args.timeout, space=args.space, monitor=monitor,
+                                          health=TrialHealth(args.max_late_share, args.max_stale_share)))
     except LoopbackFault as exc:
         print(f"rthshil loopback: {exc}", file=sys.stderr)
         if exc.summary is not None and args.json:

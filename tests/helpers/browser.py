@@ -12,6 +12,8 @@ import threading
 import time
 from pathlib import Path
 
+from .roomy import ROOMY_CLI
+
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage"]
@@ -34,7 +36,7 @@ class MonitoredLoopback:
         self.json_path = tmp / "run.json"
         self.token_path = tmp / "monitor.token"
         cmd = [sys.executable, "-m", "rthshil", "loopback", "--quiet", "--monitor", "127.0.0.1:0",
-               "--monitor-linger-s", "300", "--monitor-token-file", str(self.token_path), "--json",
+               "--monitor-linger-s", "300", *ROOMY_CLI, "--monitor-token-file", str(self.token_path), "--json",
                str(self.json_path), *args]
         self.proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
         self.lines: list[str] = []

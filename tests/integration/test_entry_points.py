@@ -43,7 +43,7 @@ KINDS = {
                      "--compensator-delay-ms", "--monitor-linger-s", "--linger-s", "--settle-s", "--return-s",
                      "--storey-damping-n-s-per-m", "--l2", "--expect-ms"],
     "probability": ["--loss", "--duplicate", "--reorder"],
-    "unit_interval": ["--q-scalar", "--rtol"],
+    "unit_interval": ["--q-scalar", "--rtol", "--max-late-share", "--max-stale-share"],
     "priority": ["--realtime-priority", "--nice"],
     "in_file": ["--config", "--ethernet-config", "--replay", "--summary", "--token-file", "--reference", "FILE"],
     "out_file": ["--json", "--record", "--csv", "--monitor-token-file"],

@@ -16,6 +16,8 @@ from rthshil.rsi.settings import SineSettings
 from rthshil.rsi.tasks import SineTask
 from rthshil.transfer.settings import TransferSettings
 
+from ..helpers.roomy import ROOMY_HEALTH
+
 AK = default_config_path("axis")
 
 
@@ -52,8 +54,10 @@ def test_a_joint_sine_on_a1_moves_a1_and_only_a1():
 def test_an_rths_trial_through_axis_corrections_agrees_with_the_cartesian_one(table1):
     from rthshil.lab.loopback import run_loopback
 
-    cart = asyncio.run(run_loopback(table1, TransferSettings(0.01, 0.01, "kr16"), 1, settle_s=0.3, return_s=0.0)).as_dict()
-    axis = asyncio.run(run_loopback(table1, TransferSettings(0.01, 0.01, "kr16"), 1, settle_s=0.3, return_s=0.0, space="axis")).as_dict()
+    cart = asyncio.run(run_loopback(table1, TransferSettings(0.01, 0.01, "kr16"), 1, settle_s=0.3, return_s=0.0,
+                                    health=ROOMY_HEALTH)).as_dict()
+    axis = asyncio.run(run_loopback(table1, TransferSettings(0.01, 0.01, "kr16"), 1, settle_s=0.3, return_s=0.0, space="axis",
+                                    health=ROOMY_HEALTH)).as_dict()
     assert axis["fault"] is None and cart["fault"] is None
     e_c = [t["e_rms_rel"] for t in cart["trials"] if t["learned"]][0]
     e_a = [t["e_rms_rel"] for t in axis["trials"] if t["learned"]][0]

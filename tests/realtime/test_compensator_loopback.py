@@ -4,10 +4,12 @@ import json
 import subprocess
 import sys
 
+from ..helpers.roomy import ROOMY_CLI
+
 
 def test_the_compensator_runs_unchanged_in_the_loopback(tmp_path):
     out = tmp_path / "l.json"
-    p = subprocess.run([sys.executable, "-m", "rthshil", "loopback", "--trials", "1", "--quiet", "--set", "ilc.enabled=false",
+    p = subprocess.run([sys.executable, "-m", "rthshil", "loopback", "--trials", "1", "--quiet", *ROOMY_CLI, "--set", "ilc.enabled=false",
                         "--compensator", "ats", "--compensator-delay-ms", "20", "--json", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr

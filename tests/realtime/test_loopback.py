@@ -13,9 +13,12 @@ from rthshil.model.period import CommandPeriod
 from rthshil.studies.virtual import VirtualExperiment
 from rthshil.transfer.settings import TransferSettings
 
+from ..helpers.roomy import ROOMY_HEALTH
+
 
 def test_loopback_learns_and_agrees_with_the_virtual_experiment(table1):
-    res = asyncio.run(run_loopback(table1, TransferSettings(0.01, 0.01, "kr16"), 2, settle_s=0.3, return_s=0.5))
+    res = asyncio.run(run_loopback(table1, TransferSettings(0.01, 0.01, "kr16"), 2, settle_s=0.3, return_s=0.5,
+                                   health=ROOMY_HEALTH))
     d = res.as_dict()
     assert d["rsi_timeouts"] == 0 and d["fault"] is None
     # a trial the loaded host spoiled (a sensor sample over 50 ms late) is aborted and repeated
@@ -35,7 +38,7 @@ def test_a_12ms_loopback_keeps_model_time_equal_to_robot_time_and_agrees_with_vi
 
     rec = tmp_path / "lb12.csv"
     res = asyncio.run(run_loopback(table1, TransferSettings(0.012, 0.012, "ideal"), 1, settle_s=0.2, return_s=0.0, record=str(rec),
-                                   period=CommandPeriod(0.012)))
+                                   period=CommandPeriod(0.012), health=ROOMY_HEALTH))
     d = res.as_dict()
     assert d["fault"] is None and d["server"]["ipoc_step"] == 12 and d["server"]["stream_ipoc_step"] == 12
     trial = [t for t in d["trials"] if t["learned"]][0]

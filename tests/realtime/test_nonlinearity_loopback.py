@@ -9,6 +9,8 @@ from rthshil.lab.loopback import run_loopback
 from rthshil.model.overrides import apply_overrides
 from rthshil.transfer.settings import TransferSettings
 
+from ..helpers.roomy import ROOMY_HEALTH
+
 
 def _specimen_score(path, tmp_path, name) -> dict:
     out = tmp_path / f"{name}.json"
@@ -22,7 +24,8 @@ def test_loopback_records_contact_scores_far_above_free_flight(table1, tmp_path)
     for name, gap in (("contact", 0.013), ("free", 0.05)):
         rec = tmp_path / f"{name}.csv"
         scenario = apply_overrides(table1, {"specimen.gap_m": gap})
-        res = asyncio.run(run_loopback(scenario, TransferSettings(0.01, 0.01, "kr16"), 1, record=str(rec), settle_s=0.3, return_s=0.3))
+        res = asyncio.run(run_loopback(scenario, TransferSettings(0.01, 0.01, "kr16"), 1, record=str(rec), settle_s=0.3, return_s=0.3,
+                                       health=ROOMY_HEALTH))
         assert res.as_dict()["fault"] is None
         scores[name] = _specimen_score(rec, tmp_path, name)
     assert scores["contact"]["grad_std"] > 4 * scores["free"]["grad_std"]

@@ -17,7 +17,8 @@ from rthshil.protocol.ethernet import load_ethernet_config
 from rthshil.rsi.rths import RthsTask
 from rthshil.rsi.runner import ServerRunner
 from rthshil.rsi.server import RsiServer
-from rthshil.rsi.settings import ForceChannel
+
+from ..helpers.roomy import ROOMY_HEALTH, roomy_force
 
 
 def _robot(port, scenario, wrench, stop, z_start_mm=640.0, seconds=6.0):
@@ -53,22 +54,28 @@ def _robot(port, scenario, wrench, stop, z_start_mm=640.0, seconds=6.0):
     s.close()
 
 
-async def _rths_over_udp(sc, channel, robot_seconds, stop_when, listeners=()):
-    """Two rths trials through the real server and sensor driver against the test-side robot."""
+async def _rths_over_udp(sc, channel, robot_seconds, stop_when, listeners=(), robot_until=None):
+    """Two rths trials through the real server and sensor driver against the test-side robot;
+    the robot goes away after ``robot_seconds`` or once ``robot_until(task)`` holds."""
     wrench = [0.0, 0.0, sc.static_interface_force_n, 0.0, 0.0, 0.0]
     bus, dev = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
     sim = SimulatedSensor(dev, wrench=lambda: tuple(wrench), noise_counts=0.5, offset_counts=[0] * 6)
     sim.start()
     sensor = FTSensor(bus)
     await sensor.start()
-    task = RthsTask(sc, sensor, trials=2, settle_s=0.2, return_s=0.3, force=ForceChannel(component=2))
+    task = RthsTask(sc, sensor, trials=2, settle_s=0.2, return_s=0.3, force=roomy_force(), health=ROOMY_HEALTH)
     runner = ServerRunner(RsiServer(load_ethernet_config(), task, "127.0.0.1"), "127.0.0.1", 0, list(listeners),
                           status_log=False)
     port = await runner.start()
     stop = threading.Event()
     robot = asyncio.create_task(asyncio.to_thread(_robot, port, sc, wrench, stop, seconds=robot_seconds))
     try:
-        summary = await runner.run(duration_s=10.0, stop_when=lambda: stop_when(task, robot))
+        def until() -> bool:
+            if robot_until is not None and robot_until(task):
+                stop.set()
+            return stop_when(task, robot)
+
+        summary = await runner.run(duration_s=60.0, stop_when=until)
     finally:
         stop.set()
         await robot
@@ -83,8 +90,8 @@ async def _rths_over_udp(sc, channel, robot_seconds, stop_when, listeners=()):
 async def test_rths_task_runs_trials_over_udp_with_the_can_sensor(table1, tmp_path):
     sc = apply_overrides(table1, {"excitation.frequency_hz": 1.0})  # 1 s trials keep the test short
     rec_path = tmp_path / "run.csv"
-    task, summary = await _rths_over_udp(sc, "rths", 6.0, lambda task, robot: task.fault is not None,
-                                         [RecordWriter(rec_path)])
+    task, summary = await _rths_over_udp(sc, "rths", 60.0, lambda task, robot: task.fault is not None,
+                                         [RecordWriter(rec_path)], robot_until=lambda task: task.finished)
     assert task.fault is None and task.finished and summary["ended"] == "task finished"
     assert [(r.completed, r.learned) for r in task.results] == [(True, True), (True, True)]
     e = [r.e_rms_rel for r in task.results]
@@ -101,7 +108,10 @@ async def test_rths_task_runs_trials_over_udp_with_the_can_sensor(table1, tmp_pa
 
 async def test_a_robot_that_goes_away_mid_trial_is_a_fault_and_nothing_is_learned(table1):
     sc = apply_overrides(table1, {"excitation.frequency_hz": 1.0})
-    task, summary = await _rths_over_udp(sc, "gone", 0.8,  # the robot dies in trial 1
-                                         lambda task, robot: task.fault is not None and robot.done())
+    def in_trial_1(task) -> bool:  # the robot dies in trial 1, however long the settle took on a loaded machine
+        return task.phase == "trial" and task.loop.record.cycles_done > 50
+
+    task, summary = await _rths_over_udp(sc, "gone", 60.0, lambda task, robot: task.fault is not None and robot.done(),
+                                         robot_until=in_trial_1)
     assert "link lost in trial 1" in summary["fault"] and summary["watchdog_trips"] == 1
     assert [(r.trial, r.learned) for r in task.results] == [(1, False)] and not task.loop.ilc.delta.any()

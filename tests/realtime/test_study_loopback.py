@@ -4,11 +4,13 @@ import json
 import subprocess
 import sys
 
+from ..helpers.roomy import ROOMY_CLI
+
 
 def test_the_loopback_runs_the_experiment_scenario_on_its_transfer_system(tmp_path):
     out = tmp_path / "l.json"
     p = subprocess.run([sys.executable, "-m", "rthshil", "loopback", "--scenario", "kist-table2-experiment",
-                        "--trials", "1", "--quiet", "--json", str(out)], capture_output=True, text=True, timeout=300)
+                        "--trials", "1", "--quiet", *ROOMY_CLI, "--json", str(out)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     assert (d["actuator"], d["pre_delay_ms"], d["post_delay_ms"]) == ("kr16", 16.0, 16.0)
