@@ -24,7 +24,7 @@ import math
 
 from rthshil.model.scenario import Scenario
 from rthshil.model.settings import ControllerImperfections
-from rthshil.model.specimen import Specimen
+from rthshil.model.specimen import make_specimen
 from rthshil.transfer.plant import CartesianMotion, ForceHistory, JointMotion, Plant
 
 __all__ = ["Cell"]
@@ -45,7 +45,7 @@ class Cell:
         if scenario is not None:
             robot.z0 = scenario.z0
         self.plant = Plant(robot, pre_delay_s, post_delay_s, self.dt,
-                           Specimen(scenario) if scenario is not None else None, capacity=8192, controller=controller)
+                           make_specimen(scenario) if scenario is not None else None, capacity=8192, controller=controller)
         self.forces = ForceHistory(self.dt, capacity=max(1024, round(history_s / self.dt)))
         self.reset()
 

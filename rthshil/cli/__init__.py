@@ -1,7 +1,7 @@
 """The ``rthshil`` command line, one module per command.
 
 reference, accuracy, scenario (:mod:`.scenario`), model, virtual, sweep, study, compare, benchmark, loopback, serve, monitor, doctor, bench,
-nonlinearity. Each module has ``add_parser(sub)``; the function it sets runs the command.
+nonlinearity, site. Each module has ``add_parser(sub)``; the function it sets runs the command.
 """
 
 from __future__ import annotations
@@ -25,12 +25,13 @@ from . import (
     nonlinearity,
     scenario,
     serve,
+    site,
     study,
     sweep,
     virtual,
 )
 
-COMMANDS = (scenario, model, virtual, sweep, study, compare, benchmark, nonlinearity, loopback, doctor, serve, monitor, bench)
+COMMANDS = (scenario, model, virtual, sweep, study, compare, benchmark, nonlinearity, loopback, doctor, serve, site, monitor, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -27,6 +27,7 @@ from typing import Literal, Sequence
 
 import numpy as np
 
+from ..base.config import ConfigError
 from ..model.reference import ReferenceSolution
 from .alignment import aligned_error, contact_onset
 from .fidelity import Fidelity
@@ -115,6 +116,9 @@ class TrialDriver:
         # the touch-off before the first trial (rthshil.control.touchoff): its offset moves the
         # interface's zero, every command after it is the model's plus the offset
         sc = loop.scenario
+        if touch_off and not sc.specimen.has_contact:
+            raise ConfigError(f"the touch-off probes for the contact specimen's ground: a '{sc.specimen.model}' "
+                              "specimen has none (leave --touch-off out)")
         self.touch_off = (TouchOff(sc.touch_off, loop.z0, loop.z0 - sc.y0, sc.static_interface_force_n,
                                    sc.solver.command_period_s, loop.dt) if touch_off else None)
         self.offset = 0.0

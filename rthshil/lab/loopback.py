@@ -19,32 +19,28 @@ weight is added back (``offset_n = m_exp g``).
 
 from __future__ import annotations
 
-import asyncio
 import itertools
 import time
 from dataclasses import dataclass
 from typing import Callable
 
-import can
 import numpy as np
 
-from ftsensor import FTSensor, SimulatedSensor
-from rsi_emulator.emulator import Emulator, EmulatorSettings
+from rsi_emulator.emulator import Emulator
 
 from ..base.config import ConfigError
 from ..control.record import RecordWriter
 from ..model.period import DEFAULT_PERIOD, CommandPeriod
 from ..model.refcache import cached_reference
 from ..model.scenario import Scenario, at_command_period
-from ..protocol.ethernet import default_config_path, load_ethernet_config
 from ..rsi.listener import Listener
 from ..rsi.rths import RthsTask
-from ..rsi.runner import ServerRunner
 from ..rsi.server import RsiServer
 from ..rsi.settings import ForceChannel, TrialHealth
 from ..studies.virtual import CampaignResult
 from ..transfer.registry import actuator_kind
 from ..transfer.settings import TransferSettings
+from .emulated import EmulatedLab
 
 _channels = itertools.count()
 
@@ -112,11 +108,6 @@ class TrialMarks(Listener):
 # spoils the trial, as does a share of late cycles or stale forces past TrialHealth's; it is
 # aborted and run again, up to as many times as the campaign has trials.
 LOOPBACK_FORCE_FAULT_S = 0.15
-# The simulated sensor answers from a thread of this process through python-can's virtual bus: a
-# reply passes two Python threads and the event loop, 0.75 ms at the median and beyond 2 ms (a
-# real sensor's timeout) about once in 200 polls on the 2-core machine. Each of those was a
-# timeout, and a 7 ms hole in the force samples; at 5 ms they are 1 in 2000 (docs/loopback.md).
-SIMULATED_REPLY_TIMEOUT_S = 0.005
 
 
 def loopback_transfer(scenario: Scenario, actuator: str | None, delay_s: float | None, motion_model: str | None,
@@ -151,56 +142,28 @@ async def run_loopback(scenario: Scenario, transfer: TransferSettings, trials: i
     ``space="axis"``: the link carries axis corrections (AK), the PC turns the interface's
     command into joint offsets by the arm's inverse kinematics, the emulator moves the joints.
     ``touch_off``: the server probes for the emulated specimen first (as against a real cell)."""
-    controller = transfer.controller
     scenario = transfer.applied_to(scenario)
-    eth = load_ethernet_config(default_config_path(space))
-    channel = f"rthshil-loopback-{next(_channels)}"
-    bus, dev_bus = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
-    sensor = FTSensor(bus, reply_timeout_s=SIMULATED_REPLY_TIMEOUT_S)
+    lab = EmulatedLab(transfer, period, space, timeout)
     force = force or ForceChannel(component=2, offset_n=scenario.static_interface_force_n,
                                   fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
     at_period = at_command_period(scenario, period)
-    ref = cached_reference(at_period) if scenario.numerical.opensees is None else None
-    task = RthsTask(scenario, sensor, trials, settle_s, return_s, force, period=period, space=space,
+    ref = cached_reference(at_period) if scenario.has_reference else None
+    task = RthsTask(scenario, lab.sensor, trials, settle_s, return_s, force, period=period, space=space,
                     arm=transfer.actuator, health=health, touch_off=touch_off, reference=ref)
-    emu = Emulator(eth, EmulatorSettings(server=("127.0.0.1", 0), actuator=transfer.actuator,
-                                         actuator_options=transfer.actuator_options,
-                                         pre_delay_s=transfer.pre_delay_s, post_delay_s=transfer.post_delay_s,
-                                         timeout=timeout, period=period, controller=controller,
-                                         seed=controller.seed + 1, loss=controller.datagram_loss),
-                   task.scenario, status_stream=None)
-    sim = SimulatedSensor(dev_bus, wrench=emu.wrench)
-    sim.start()
+    marks: list[TrialMarks] = []
+
+    def listeners(server: RsiServer, emu: Emulator) -> list[Listener]:
+        marks.append(TrialMarks(task, server, emu, progress))
+        return marks + ([RecordWriter(record)] if record else []) + ([monitor(server, emu)] if monitor else [])
+
     t_wall = time.perf_counter()
-    emu_task: asyncio.Task | None = None
-    runner: ServerRunner | None = None
-    try:
-        await sensor.start()
-        await sensor.tare(100)
-        server = RsiServer(eth, task, "127.0.0.1", period=period)
-        marks = TrialMarks(task, server, emu, progress)
-        listeners = [marks] + ([RecordWriter(record)] if record else []) + ([monitor(server, emu)] if monitor else [])
-        runner = ServerRunner(server, "127.0.0.1", 0, listeners, status_log=False)
-        port = await runner.start()
-        emu_task = asyncio.create_task(emu.run(("127.0.0.1", port)))
-        server_summary = await runner.run(stop_when=lambda: task.fault is not None or emu_task.done(),
-                                          stop_grace_s=0.1)
-        emu.stop_requested = True
-        emu_summary = await emu_task
-    finally:
-        if emu_task is not None and not emu_task.done():
-            emu_task.cancel()
-        if runner is not None:
-            runner.close()
-        await sensor.stop()
-        sim.stop()
-        bus.shutdown()
-        dev_bus.shutdown()
+    run = await lab.run(task, task.scenario, listeners, stop_when=lambda: task.fault is not None)
+    server, server_summary, emu_summary = run.server, run.server_summary, run.emulator_summary
     driver = task.driver
     if driver.first_record is None or driver.last_record is None:
         fault = LoopbackFault(f"the loopback ran no trial: {task.fault or server.fault or emu_summary.get('stop')}")
         fault.summary = {"mode": "loopback", "fault": str(fault), "trials": [], "server": server_summary,
-                         "emulator": emu_summary, "sensor": sensor.summary(),
+                         "emulator": emu_summary, "sensor": run.sensor_summary,
                          "touch_off": None if driver.touch_off is None else driver.touch_off.summary()}
         raise fault
     campaign = CampaignResult(
@@ -211,7 +174,7 @@ async def run_loopback(scenario: Scenario, transfer: TransferSettings, trials: i
         fault=task.fault or server.fault, compensator=driver.loop.compensator.summary(),
         ilc_decisions=None if driver.loop.tuner is None else list(driver.loop.tuner.decisions),
         touch_off=None if driver.touch_off is None else driver.touch_off.summary())
-    return LoopbackResult(campaign, marks.late, marks.p99_us, server_summary, emu_summary, sensor.summary(),
+    return LoopbackResult(campaign, marks[0].late, marks[0].p99_us, server_summary, emu_summary, run.sensor_summary,
                           period.cycle_ms)
 
 

@@ -71,6 +71,9 @@ def reference_solution(
     if scenario.numerical.opensees is not None:
         raise ValueError("no reference for an OpenSees substructure: the monolithic solution needs its "
                          "equations, which the OpenSees model holds")
+    if not scenario.specimen.has_contact:
+        raise ValueError(f"no reference for a '{scenario.specimen.model}' specimen: the reference solves the "
+                         "paper's contact specimen")
     if scenario.numerical.matrices is not None or scenario.numerical.matrices_files is not None:
         return _reference_matrix(scenario, method, rtol, atol)
     num, sp = scenario.numerical, scenario.specimen

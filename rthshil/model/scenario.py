@@ -31,6 +31,7 @@ from typing import Literal
 from ..base.config import ConfigError, from_mapping, load_toml
 from .period import DEFAULT_PERIOD, CommandPeriod
 from .settings import CompensatorSettings, IlcSettings, NpcSettings, TouchOffSettings, TransferDefaults
+from .sitesettings import SiteSettings
 
 IntegratorName = Literal["ode3", "rk4", "ode8", "exact"]
 
@@ -153,10 +154,24 @@ class Numerical:
 
 @dataclass(frozen=True)
 class SpecimenSettings:
-    """The experimental substructure's parameters, Hunt-Crossley ground contact (exponent 1).
+    """The experimental substructure's parameters.
 
-    (The simulated specimen itself is :class:`rthshil.specimen.Specimen`.)"""
+    ``model`` chooses what the emulated lab (and ``virtual``) puts under the interface
+    (:mod:`rthshil.model.specimen`):
 
+    * ``"contact"`` (default): the paper's lower mass on its spring and damper, Hunt-Crossley
+      ground contact (exponent 1) ``gap_m`` below it;
+    * ``"spring"``: a linear structural element fixed to the ground, a column as a lab tests it:
+      ``F = k u + c u' + m u''`` with ``u`` the interface's displacement from where the run
+      started (no gap);
+    * ``"bilinear"``: the same with a bilinear, kinematically hardening restoring force (the
+      elastic ``stiffness_n_per_m`` up to ``yield_force_n``, ``post_yield_ratio`` of it beyond;
+      OpenSees' ``Steel01`` without isotropic hardening).
+
+    For every model the interface also carries the specimen's weight ``m g``, which the sensor's
+    tare removes and the loop adds back (``static_interface_force_n``)."""
+
+    model: Literal["contact", "spring", "bilinear"] = "contact"
     mass_kg: float = 0.3813
     stiffness_n_per_m: float = 8650.0
     damping_n_s_per_m: float = 10.0
@@ -164,6 +179,26 @@ class SpecimenSettings:
     gap_m: float = 0.013
     ground_stiffness_n_per_m: float = 1.0e6
     hunt_crossley_alpha_s_per_m: float = 0.2
+    yield_force_n: float | None = None  # bilinear: the force where the element yields
+    post_yield_ratio: float = 0.0  # bilinear: post-yield stiffness over the elastic one, 0 <= b < 1
+
+    def __post_init__(self) -> None:
+        if self.model == "bilinear":
+            if self.yield_force_n is None or not (math.isfinite(self.yield_force_n) and self.yield_force_n > 0):
+                raise ConfigError(f"specimen.model = 'bilinear' needs a positive 'specimen.yield_force_n', "
+                                  f"got {self.yield_force_n!r}")
+            if not (0.0 <= self.post_yield_ratio < 1.0):
+                raise ConfigError(f"'specimen.post_yield_ratio' must be in [0, 1), got {self.post_yield_ratio!r}")
+        if self.model != "contact":
+            for key in ("mass_kg", "damping_n_s_per_m"):
+                v = getattr(self, key)
+                if not (math.isfinite(v) and v >= 0):
+                    raise ConfigError(f"'specimen.{key}' must be zero or positive, got {v!r}")
+
+    @property
+    def has_contact(self) -> bool:
+        """The paper's specimen: a mass that may touch the ground."""
+        return self.model == "contact"
 
     @property
     def ground_damping(self) -> float:
@@ -199,18 +234,20 @@ class Scenario:
     transfer: TransferDefaults = field(default_factory=TransferDefaults)
     compensator: CompensatorSettings = field(default_factory=CompensatorSettings)
     touch_off: TouchOffSettings = field(default_factory=TouchOffSettings)
+    site: SiteSettings = field(default_factory=SiteSettings)
 
     def __post_init__(self) -> None:
         positive = {
             "excitation.frequency_hz": self.excitation.frequency_hz,
             "numerical.mass_kg": self.numerical.mass_kg,
-            "specimen.mass_kg": self.specimen.mass_kg,
             "specimen.stiffness_n_per_m": self.specimen.stiffness_n_per_m,
             "specimen.ground_stiffness_n_per_m": self.specimen.ground_stiffness_n_per_m,
             "solver.dt_s": self.solver.dt_s,
             "npc.t_lp_s": self.npc.t_lp_s,
             "ilc.q_cut_hz": self.ilc.q_cut_hz,
         }
+        if self.specimen.has_contact:
+            positive["specimen.mass_kg"] = self.specimen.mass_kg
         for key, value in positive.items():
             if not value > 0:
                 raise ConfigError(f"'{key}' must be positive, got {value}")
@@ -245,6 +282,13 @@ class Scenario:
     @property
     def trial_duration_s(self) -> float:
         return self.trial_steps * self.solver.dt_s
+
+    @property
+    def has_reference(self) -> bool:
+        """A monolithic reference solution exists (:mod:`rthshil.model.reference`): not for an
+        OpenSees substructure (its equations are the model's) nor for a structural specimen
+        (``spring``, ``bilinear``: a site's client holds the structure they are judged in)."""
+        return self.numerical.opensees is None and self.specimen.has_contact
 
     @property
     def static_interface_force_n(self) -> float:

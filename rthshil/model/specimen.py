@@ -1,6 +1,14 @@
-"""The experimental substructure (specimen): a mass on a spring-damper with ground contact.
+"""The experimental substructure (specimen) the emulated lab puts under the interface (pure).
 
-Driven by the interface motion ``z'`` (the robot flange), it returns the interface force
+Three models, chosen by ``[specimen] model`` (:class:`~rthshil.model.scenario.SpecimenSettings`)
+and made by :func:`make_specimen`; each is driven by the interface motion ``z'`` and returns the
+interface force ``F`` (N, positive pulling the interface down):
+
+* :class:`Specimen` (``contact``, the paper's): a mass on a spring-damper with ground contact;
+* :class:`SpringSpecimen` (``spring``): a linear spring-damper-mass fixed to the ground;
+* :class:`BilinearSpecimen` (``bilinear``): the same with a yielding, hardening spring.
+
+The paper's specimen: driven by the interface motion ``z'`` (the robot flange), it returns the interface force
 
     F = k_exp (z' - y - L_E) + d_exp (z'dot - ydot)       (positive pulls the interface down)
     m_exp yddot = F - m_exp g + Fc
@@ -17,7 +25,31 @@ converged solution.
 
 from __future__ import annotations
 
+from typing import Protocol
+
 from .scenario import Scenario
+
+
+class SpecimenModel(Protocol):
+    """What the plant reads of a specimen: a pure stepping object, no clock, no I/O."""
+
+    y0: float  # the state reset() starts from (m)
+
+    def reset(self, y: float | None = None, ydot: float = 0.0) -> None:
+        """At rest; ``y`` shifts the whole specimen (a start-pose error, a touch-off's start)."""
+        ...
+
+    @property
+    def force(self) -> float:
+        """Interface force F (N) now."""
+        ...
+
+    @property
+    def in_contact(self) -> bool: ...
+
+    def step(self, dt: float, zp1: float, zpdot1: float) -> float:
+        """Advance ``dt`` (s) while the interface moves to ``zp1`` (m) at ``zpdot1`` (m/s); F (N)."""
+        ...
 
 
 class Specimen:
@@ -108,3 +140,88 @@ class Specimen:
             za, zda = zb, zdb
         self.y, self.ydot, self.zp, self.zpdot = y, v, zp1, zpdot1
         return k * (zp1 - y - rest) + d * (zpdot1 - v)
+
+
+class SpringSpecimen:
+    """A structural element fixed to the ground under the interface (``model = "spring"``).
+
+    ``F = r(u) + c u' + m u'' + m g`` with ``u = z' - z'_start``, the interface's displacement
+    from where it was at :meth:`reset`. Here ``r(u) = k u``; :class:`BilinearSpecimen` overrides
+    :meth:`restoring`. ``u''`` is the interface's acceleration over the step (its velocity's
+    change over ``dt``); the mass moves with the interface. The weight ``m g`` is what a tared
+    sensor gives back as ``static_interface_force_n``.
+    """
+
+    def __init__(self, scenario: Scenario):
+        s = scenario.specimen
+        self.k = s.stiffness_n_per_m
+        self.c = s.damping_n_s_per_m
+        self.m = s.mass_kg
+        self.weight = s.mass_kg * scenario.g
+        self.y0 = scenario.y0
+        self.span = scenario.z0 - scenario.y0  # the interface's height above the state y
+        self.reset()
+
+    def reset(self, y: float | None = None, ydot: float = 0.0) -> None:
+        y = self.y0 if y is None else y
+        self.zp = self.zn = y + self.span  # unstressed where it starts
+        self.zpdot = 0.0
+        self.r = 0.0
+        self._f = self.weight
+
+    @property
+    def y(self) -> float:
+        """Where the interface is, as the contact model's state (m)."""
+        return self.zp - self.span
+
+    @property
+    def displacement_m(self) -> float:
+        return self.zp - self.zn
+
+    @property
+    def in_contact(self) -> bool:
+        return False
+
+    @property
+    def force(self) -> float:
+        return self._f
+
+    def restoring(self, u1: float) -> float:
+        """The spring's force (N) at displacement ``u1`` (m), its state advanced to there."""
+        return self.k * u1
+
+    def step(self, dt: float, zp1: float, zpdot1: float) -> float:
+        self.r = self.restoring(zp1 - self.zn)
+        acc = (zpdot1 - self.zpdot) / dt
+        self.zp, self.zpdot = zp1, zpdot1
+        self._f = self.r + self.c * zpdot1 + self.m * acc + self.weight
+        return self._f
+
+
+class BilinearSpecimen(SpringSpecimen):
+    """A yielding element (``model = "bilinear"``): elastic ``k`` up to ``yield_force_n``, then
+    ``b k`` (``post_yield_ratio``), kinematic hardening: the force stays between the two bounds
+    ``b k u +- (1 - b) F_y`` and unloads elastically. This is OpenSees' ``Steel01`` (E0 = k,
+    fy = F_y, b) without isotropic hardening, so a numerical model can hold the same element."""
+
+    def __init__(self, scenario: Scenario):
+        s = scenario.specimen
+        assert s.yield_force_n is not None  # SpecimenSettings checks it for this model
+        self.fy, self.b = s.yield_force_n, s.post_yield_ratio
+        super().__init__(scenario)
+
+    def restoring(self, u1: float) -> float:
+        u0 = self.zp - self.zn
+        trial = self.r + self.k * (u1 - u0)
+        hard, reach = self.b * self.k * u1, (1.0 - self.b) * self.fy
+        return min(max(trial, hard - reach), hard + reach)
+
+
+def make_specimen(scenario: Scenario, substeps: int | None = None) -> SpecimenModel:
+    """The specimen ``scenario.specimen.model`` names."""
+    model = scenario.specimen.model
+    if model == "spring":
+        return SpringSpecimen(scenario)
+    if model == "bilinear":
+        return BilinearSpecimen(scenario)
+    return Specimen(scenario, substeps)

@@ -8,7 +8,7 @@ _EXPORTS = {
     "RobDecoder": "..protocol.codec", "SenEncoder": "..protocol.codec", "Rejected": "..protocol.codec",
     "CYCLES_MS": "..protocol.cycle",
     "RsiServer": ".server", "ServerRunner": ".runner", "Listener": ".listener", "Recorder": ".listener",
-    "HoldTask": ".tasks", "SineTask": ".tasks", "Task": ".tasks", "RthsTask": ".rths",
+    "HoldTask": ".tasks", "SineTask": ".tasks", "Task": ".tasks", "RthsTask": ".rths", "SiteTask": ".site",
     "Limits": ".settings", "SineSettings": ".settings", "ForceChannel": ".settings",
     "ServeConfig": ".settings", "load_serve_config": ".settings",
 }

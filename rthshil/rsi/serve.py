@@ -71,7 +71,7 @@ def check(cfg: ServeConfig, run: ServeRun) -> None:
 def trial_reference(scenario: Scenario, period: CommandPeriod) -> ReferenceSolution | None:
     """The reference solution every trial is judged against, or None (an OpenSees substructure has
     no monolithic model to solve)."""
-    if scenario.numerical.opensees is not None:
+    if not scenario.has_reference:
         return None
     from ..model.refcache import cached_reference
     from ..model.scenario import at_command_period

@@ -150,7 +150,7 @@ def run_point(scenario: str, trials: int, point: dict[str, Any]) -> dict[str, An
         actuator, delay = point.get("actuator"), point.get("delay_ms")
         opts = actuator_options(actuator, None, None, None) if actuator else None
         transfer = TransferSettings.of(sc, actuator, None if delay is None else delay * 1e-3, options=opts)
-        ref = cached_reference(sc) if sc.numerical.opensees is None else None
+        ref = cached_reference(sc) if sc.has_reference else None
         result = VirtualExperiment(sc, transfer, touch_off=bool(point.get("touch_off"))).run(trials, ref)
         # the error ILC learns on: e_track, or with delay-aware ILC the error at the robot itself
         curve = [t.e_rms_rel if t.e_rms_rel_aligned is None else t.e_rms_rel_aligned for t in result.trials]

@@ -25,7 +25,7 @@ from ..model.overrides import apply_overrides
 from ..model.refcache import cached_reference
 from ..model.reference import ReferenceSolution
 from ..model.scenario import Scenario
-from ..model.specimen import Specimen
+from ..model.specimen import make_specimen
 from ..transfer.actuators import LimitViolation
 from ..transfer.krc4 import ForceSampling
 from ..transfer.plant import Plant, VerticalMotion
@@ -124,7 +124,7 @@ class VirtualExperiment:
         plant_dt = c.plant_dt(self.dt)  # the controller's clock sets the plant's pace
         self.motion = VerticalMotion(transfer.actuator, plant_dt, self.loop.z0, transfer.actuator_options,
                                      scenario.period.steps)
-        self.plant = Plant(self.motion, transfer.pre_delay_s, transfer.post_delay_s, plant_dt, Specimen(scenario),
+        self.plant = Plant(self.motion, transfer.pre_delay_s, transfer.post_delay_s, plant_dt, make_specimen(scenario),
                            controller=c)
         seeds = np.random.SeedSequence(c.seed).spawn(4)  # the first three as without a touch-off
         self.sensor = ForceSampling(c, self.dt, np.random.default_rng(seeds[1]))
@@ -236,7 +236,7 @@ class VirtualExperiment:
 
 def run_campaign(scenario: Scenario, transfer: TransferSettings, trials: int, with_reference: bool = True,
                  progress=None, on_trial=None, touch_off: bool = False, on_touch_off=None) -> CampaignResult:
-    with_reference = with_reference and scenario.numerical.opensees is None  # no monolithic model to solve
+    with_reference = with_reference and scenario.has_reference  # no monolithic model to solve
     ref = cached_reference(scenario) if with_reference else None
     return VirtualExperiment(scenario, transfer, touch_off=touch_off).run(trials, ref, progress, on_trial, on_touch_off)
 

@@ -29,7 +29,7 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 
 from ..model.settings import ControllerImperfections
-from ..model.specimen import Specimen
+from ..model.specimen import SpecimenModel
 from .delays import TransportDelay
 from .krc4 import VaryingDelay
 from .registry import actuator_kind, make_actuator
@@ -220,7 +220,7 @@ class Plant:
     """
 
     def __init__(self, motion: Motion, pre_delay_s: float, post_delay_s: float, dt: float,
-                 specimen: Specimen | None = None, capacity: int = 4096,
+                 specimen: SpecimenModel | None = None, capacity: int = 4096,
                  controller: ControllerImperfections | None = None):
         self.motion = motion
         self.dt = dt

@@ -24,7 +24,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("rthshil", "rsi_emulator", "ftsensor")
-ALL = {"base", "model", "control", "transfer", "protocol", "studies", "analysis", "rsi", "lab", "monitor", "bench",
+ALL = {"base", "model", "control", "transfer", "protocol", "studies", "analysis", "rsi", "lab", "site", "monitor", "bench",
        "cli", "rsi_emulator", "ftsensor"}
 # each layer: the layers it may import besides itself (lowest first)
 LAYERS: dict[str, set[str]] = {
@@ -37,6 +37,7 @@ LAYERS: dict[str, set[str]] = {
     "studies": {"base", "model", "control", "transfer"},
     "rsi": {"base", "model", "control", "transfer", "protocol", "ftsensor"},  # the sensor's driver
     "lab": {"base", "model", "control", "transfer", "protocol", "studies", "rsi", "rsi_emulator", "ftsensor"},
+    "site": {"base", "model", "control", "transfer", "protocol", "rsi", "lab"},  # OpenSees' site, a lab behind it
     "monitor": {"base", "model", "control", "protocol", "rsi"},
     "bench": ALL - {"bench", "cli"},
     "cli": ALL - {"cli"},

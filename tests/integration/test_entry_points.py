@@ -31,6 +31,7 @@ COMMANDS = {
                                "--out", "{tmp}/b", "--no-figure"],
     ("rthshil", "loopback"): ["--trials", "1"], ("rthshil", "doctor"): ["--offline"],
     ("rthshil", "serve"): ["--duration", "1"], ("rthshil", "monitor"): ["--replay", "{record}"],
+    ("rthshil", "site"): ["--wait-s", "0.2"],
     ("rthshil", "bench"): ["virtual"],
     ("rsi-emulator", ""): ["--duration", "1"], ("ftsensor", "probe"): ["--simulate", "--seconds", "0.2"],
 }
@@ -40,7 +41,7 @@ KINDS = {
     "whole": ["--workers", "--signal-lags", "--tare", "--plants", "--seed"],
     "positive": ["--minutes", "--duration", "--storey-mass-kg", "--storey-stiffness-n-per-m", "--storey-height-m",
                  "--yield-force-n", "--lp", "--fq-cut", "--wn-hz", "--zeta", "--tolerance-ms", "--stall-every-s",
-                 "--rate", "--seconds", "--intensity", "--max-late-run-ms"],
+                 "--rate", "--seconds", "--intensity", "--max-late-run-ms", "--wait-s"],
     "non_negative": ["--delay-ms", "--pre-delay-ms", "--post-delay-ms", "--jitter-ms", "--stall-ms", "--kp",
                      "--compensator-delay-ms", "--monitor-linger-s", "--linger-s", "--settle-s", "--return-s",
                      "--storey-damping-n-s-per-m", "--l2", "--expect-ms"],
@@ -52,12 +53,13 @@ KINDS = {
     "out_folder": ["--plots", "--out"],
     "scenario": ["--scenario", "--base-scenario"],
     "choice": ["--method", "--motion-model", "--cycle-ms", "--integrator", "--ilc", "--compensator", "--space", "--task",
-               "--demo", "--timeout-mode", "--correction", "--actuator", "--what"],
-    "address": ["--listen", "--server", "--monitor", "--target"],
+               "--demo", "--timeout-mode", "--correction", "--actuator", "--what", "--protocol", "--transport", "--lab",
+               "--mode"],
+    "address": ["--listen", "--server", "--monitor", "--target", "--rsi-listen"],
     "assignment": ["--set", "--signal"],
     "names": ["--methods", "--actuators", "--links", "--only", "--axes", "--input", "--scheduler", "--can", "--robot",
               "--delays-ms", "--sweep-delays", "--avoid-cpus", "--name", "--base-id", "--sensor-base-id", "--bitrate",
-              "--interface", "--channel", "GRID", "--case", "--record", "--controller"],
+              "--interface", "--channel", "GRID", "--case", "--record", "--controller", "--client"],
 }
 KIND = {opt.split(":")[0]: kind for kind, opts in KINDS.items() for opt in opts}
 BAD = {
@@ -79,6 +81,9 @@ NAMED = {
     ("monitor", "--avoid-cpus"): ["x"],
     ("benchmark", "--case"): ["5", "x"], ("benchmark", "--record"): ["northridge", "{tmp}", "{file}"],
     ("benchmark", "--controller"): ["pid"],
+    ("site", "--axes"): ["x", "q"], ("site", "--client"): ["no-such-host.invalid"],
+    ("site", "--listen"): ["nonsense:port", "127.0.0.1:99999", "0.0.0.0:8090"],
+    ("site", "--set"): ["novalue", "specimen.model=bilinear", "site.transform=[[1,1,1]]", "site.max_displacement_mm=-1"],
 }
 
 
@@ -132,7 +137,7 @@ def _cases(entry, command, opts, places):
         if kind == "address" and opt in ("--listen", "--target") and command in ("serve", "bench"):
             bad = bad + [f"127.0.0.1:{places['udp']}"]  # a busy port
         if kind == "address" and (command, opt) in (("monitor", "--listen"), ("loopback", "--monitor"),
-                                                    ("serve", "--monitor")):
+                                                    ("serve", "--monitor"), ("site", "--listen")):
             bad = bad + [f"127.0.0.1:{places['tcp']}"]  # a page's port in use
         for value in bad:
             value = value.format(**places)

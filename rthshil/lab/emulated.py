@@ -1,0 +1,109 @@
+"""The emulated lab in one process: KR C4 emulator, simulated sensor and the RSI server running a task.
+
+What ``rthshil loopback`` and ``rthshil site --lab emulated`` share: the emulator
+(:class:`rsi_emulator.emulator.Emulator`, its cell the core's plant and specimen) over UDP on
+127.0.0.1, a :class:`ftsensor.SimulatedSensor` reading the cell's force on python-can's virtual
+bus, an :class:`ftsensor.FTSensor` driver polling it at 1 kHz, and the RSI server
+(:class:`~rthshil.rsi.server.RsiServer` run by the :class:`~rthshil.rsi.runner.ServerRunner`)
+with whatever task uses that driver. The driver is tared with the specimen at rest before the
+server starts, as a real lab does.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+from dataclasses import dataclass
+from typing import Callable
+
+import can
+
+from ftsensor import FTSensor, SimulatedSensor
+from rsi_emulator.emulator import Emulator, EmulatorSettings
+
+from ..model.period import CommandPeriod
+from ..model.scenario import Scenario
+from ..protocol.ethernet import default_config_path, load_ethernet_config
+from ..rsi.listener import Listener
+from ..rsi.runner import ServerRunner
+from ..rsi.server import RsiServer
+from ..rsi.settings import Limits
+from ..rsi.tasks import Task
+from ..transfer.settings import TransferSettings
+
+_channels = itertools.count()
+
+# The simulated sensor answers from a thread of this process through python-can's virtual bus: a
+# reply passes two Python threads and the event loop, 0.75 ms at the median and beyond 2 ms (a
+# real sensor's timeout) about once in 200 polls on the 2-core machine. Each of those was a
+# timeout, and a 7 ms hole in the force samples; at 5 ms they are 1 in 2000 (docs/loopback.md).
+SIMULATED_REPLY_TIMEOUT_S = 0.005
+
+
+@dataclass
+class LabRun:
+    """What one run of the emulated lab reported."""
+
+    server: RsiServer
+    server_summary: dict
+    emulator_summary: dict
+    sensor_summary: dict
+
+
+class EmulatedLab:
+    """The lab for one run: build it, make the task with :attr:`sensor`, then :meth:`run` it once."""
+
+    def __init__(self, transfer: TransferSettings, period: CommandPeriod, space: str = "cartesian",
+                 timeout: int = 100, limits: Limits = Limits()):
+        self.transfer = transfer
+        self.period = period
+        self.limits = limits
+        self.timeout = timeout
+        self.eth = load_ethernet_config(default_config_path(space))
+        channel = f"rthshil-emulated-lab-{next(_channels)}"
+        self._bus = can.Bus(interface="virtual", channel=channel)
+        self._dev_bus = can.Bus(interface="virtual", channel=channel)
+        self.sensor = FTSensor(self._bus, reply_timeout_s=SIMULATED_REPLY_TIMEOUT_S)
+
+    async def run(self, task: Task, cell_scenario: Scenario,
+                  listeners: Callable[[RsiServer, Emulator], list[Listener]] = lambda s, e: [],
+                  stop_when: Callable[[], bool] = lambda: False, tare_samples: int = 100,
+                  on_started: Callable[[RsiServer, Emulator], None] | None = None) -> LabRun:
+        """Run ``task`` against the emulated cell of ``cell_scenario`` until the task finishes,
+        ``stop_when()`` or the emulator stops; everything is closed on the way out."""
+        t, c = self.transfer, self.transfer.controller
+        emu = Emulator(self.eth, EmulatorSettings(server=("127.0.0.1", 0), actuator=t.actuator,
+                                                  actuator_options=t.actuator_options,
+                                                  pre_delay_s=t.pre_delay_s, post_delay_s=t.post_delay_s,
+                                                  timeout=self.timeout, period=self.period, controller=c,
+                                                  seed=c.seed + 1, loss=c.datagram_loss),
+                       cell_scenario, status_stream=None)
+        sim = SimulatedSensor(self._dev_bus, wrench=emu.wrench)
+        sim.start()
+        emu_task: asyncio.Task | None = None
+        runner: ServerRunner | None = None
+        try:
+            await self.sensor.start()
+            await self.sensor.tare(tare_samples)
+            server = RsiServer(self.eth, task, "127.0.0.1", self.limits, period=self.period)
+            runner = ServerRunner(server, "127.0.0.1", 0, listeners(server, emu), status_log=False)
+            port = await runner.start()
+            emu_task = asyncio.create_task(emu.run(("127.0.0.1", port)))
+            if on_started is not None:
+                on_started(server, emu)
+            server_summary = await runner.run(stop_when=lambda: stop_when() or emu_task.done(), stop_grace_s=0.1)
+            emu.stop_requested = True
+            emu_summary = await emu_task
+        finally:
+            if emu_task is not None and not emu_task.done():
+                emu_task.cancel()
+            if runner is not None:
+                runner.close()
+            await self.sensor.stop()
+            sim.stop()
+            self._bus.shutdown()
+            self._dev_bus.shutdown()
+        return LabRun(server, server_summary, emu_summary, self.sensor.summary())
+
+
+__all__ = ["EmulatedLab", "LabRun", "SIMULATED_REPLY_TIMEOUT_S"]
