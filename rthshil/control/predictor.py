@@ -9,7 +9,8 @@ continuous motion, as OpenFresco's three-loop architecture does:
 * while targets up to ``s`` have arrived, the motion interpolates between the two around ``s``
   (cubic Hermite on their displacements and velocities): the *corrector*;
 * while the next target is late, the motion extrapolates the newest one (its displacement,
-  velocity and acceleration): the *predictor*, for at most ``max_extrapolation_s``. Beyond that
+  velocity and acceleration): the *predictor*, for at most ``max_extrapolation_s`` (default: one
+  client step, the time the client has to send the next target after its reply). Beyond that
   the clock waits for the client: the test runs slower there instead of the robot running ahead
   of the analysis; every wait is counted (``clock_waits``, ``clock_waited_ms``).
 
@@ -19,8 +20,8 @@ it ahead by as much analysis time as the clock advanced over the last ``lead_s``
 must be where the analysis will be when the command reaches it; the client's own trajectory is
 the best predictor there is); ``"extrapolation"``
 and ``"ats"`` hand the motion to the project's compensators (:mod:`rthshil.control.compensators`).
-A target the clock had to wait for, or that arrives after its instant on the site's clock (plus
-``late_after_s``), is counted late.
+A target that arrives after its instant on the site's clock (plus ``late_after_s``) is counted
+late.
 The reply to a step is due when the clock reaches it (:meth:`PredictorCorrector.due_wall`): that
 paces the client at real time.
 """
@@ -35,6 +36,8 @@ from ..base.stats import Histogram
 from ..model.settings import CompensatorSettings
 from ..model.sitesettings import RealtimeSettings
 from .compensators import Compensator, make_compensator
+
+CATCH_UP_RATE = 1.25  # the command's analysis time runs at most this much faster than the wall clock
 
 
 class PredictorCorrector:
@@ -55,6 +58,7 @@ class PredictorCorrector:
         self.max_lateness_s = 0.0
         self.interval_us = Histogram(1_000_000)  # wall time between a step's target and the next one's
         self._clock: float | None = None  # the site's analysis time (s) at wall time _wall
+        self._step_s = 0.0  # the client's step, from its last two targets
         self._wall = 0.0
         self._waiting = False
         self._last_arrival: float | None = None
@@ -62,6 +66,13 @@ class PredictorCorrector:
         self.lead_used_s = 0.0  # the last cycle's lead in analysis time
         self._command_time: float | None = None  # the analysis time the last command was for
         self._command_wall = 0.0
+        self._sent: deque[tuple[float, float]] = deque(maxlen=256)  # (wall, command time) of the last commands
+
+    @property
+    def max_extrapolation_s(self) -> float:
+        """How far the clock may run past the newest target: the setting, or one client step."""
+        m = self.s.max_extrapolation_s
+        return self._step_s if m is None else m
 
     @property
     def newest_time(self) -> float:
@@ -72,7 +83,7 @@ class PredictorCorrector:
         """The site's analysis time at ``now_wall`` (advanced to there), None before the first target."""
         if self._clock is None:
             return None
-        limit = self.newest_time + self.s.max_extrapolation_s
+        limit = self.newest_time + self.max_extrapolation_s
         s = self._clock + (now_wall - self._wall)
         if s > limit:
             waited = s - max(limit, self._clock)
@@ -85,11 +96,24 @@ class PredictorCorrector:
         return self._clock
 
     def due_wall(self, t_client: float, now_wall: float) -> float:
-        """The wall time (s) at which the clock reaches ``t_client`` (now, if it has)."""
+        """The wall time (s) at which the robot is where step ``t_client`` puts it: the command for
+        that analysis time sent, plus the delay it leads by (now, if that has passed). Without a
+        lead: when the clock reaches it."""
         s = self.clock(now_wall)
-        if s is None or t_client <= s:
+        if s is None:
             return now_wall
-        return now_wall + (t_client - s)
+        if self.compensators is not None or self.lead_s == 0.0 or self._command_time is None:
+            return now_wall if t_client <= s else now_wall + (t_client - s)
+        sent = self._sent
+        if self._command_time >= t_client:  # sent already: when, from the commands' history
+            w = sent[-1][0]
+            for (w0, c0), (w1, c1) in zip(reversed(list(sent)[:-1]), reversed(sent)):
+                if c0 < t_client <= c1:
+                    w = w0 + (w1 - w0) * (t_client - c0) / (c1 - c0)
+                    break
+                w = w0
+            return max(now_wall, w + self.lead_s)
+        return now_wall + (t_client - self._command_time) + self.lead_s
 
     def target(self, t_client: float, disp: np.ndarray, vel: np.ndarray, accel: np.ndarray, now_wall: float) -> bool:
         """A step's target arrived at ``now_wall``; True if it is late. A step that does not move the
@@ -101,18 +125,19 @@ class PredictorCorrector:
         if self._targets and t_client <= self._targets[-1][0]:
             self._targets[-1] = item
             return False
-        s = self.clock(now_wall)
-        assert s is not None
-        waited = self._waiting
+        s_free = self._clock + (now_wall - self._wall)  # where the clock would be, had it not waited
+        prev = self._targets[-1][0] if self._targets else t_client
+        self._step_s = max(t_client - prev, 0.0) or self._step_s
         self._targets.append(item)
+        self.clock(now_wall)
         self._waiting = False
         self.steps += 1
         if self._last_arrival is not None:
             self.interval_us.add(round((now_wall - self._last_arrival) * 1e6))
         self._last_arrival = now_wall
-        lateness = s - t_client
+        lateness = s_free - t_client
         self.max_lateness_s = max(self.max_lateness_s, lateness)
-        if waited or lateness > self.s.late_after_s:  # the clock waited for it, or passed its instant
+        if lateness > self.s.late_after_s:  # it arrived after its instant on the site's clock
             self.late_steps += 1
             return True
         return False
@@ -144,12 +169,15 @@ class PredictorCorrector:
         if s is None:
             return self.command
         if self.compensators is None:
-            # the command's analysis time: s + lead, but never backwards and never faster than
-            # the wall clock (a lead that grows as the clock resumes would make the robot jump)
+            # the command's analysis time: s + lead, but never backwards and at most a quarter
+            # faster than the wall clock (a lead that grows as the clock resumes would make the
+            # robot jump; a quarter lets it catch up)
             c = s + self._lead(now_wall, s)
             if self._command_time is not None:
-                c = min(max(c, self._command_time), self._command_time + (now_wall - self._command_wall))
+                c = min(max(c, self._command_time),
+                        self._command_time + CATCH_UP_RATE * (now_wall - self._command_wall))
             self._command_time, self._command_wall = c, now_wall
+            self._sent.append((now_wall, c))
             cmd = self.motion(c)
         else:
             x_t = self.motion(s)
@@ -162,12 +190,15 @@ class PredictorCorrector:
         """The analysis time the clock advanced over the last ``lead_s`` of wall time."""
         h = self._history
         h.append((now_wall, s))
-        while len(h) > 2 and h[1][0] <= now_wall - self.lead_s:
+        back = now_wall - self.lead_s
+        while len(h) > 2 and h[1][0] <= back:
             h.popleft()
-        w0, s0 = h[0]
-        if now_wall - w0 < self.lead_s:  # not that much history yet: as if at real time before it
-            s0 -= self.lead_s - (now_wall - w0)
-        self.lead_used_s = s - s0
+        (w0, s0), (w1, s1) = h[0], h[1] if len(h) > 1 else h[0]
+        if back < w0:  # not that much history yet: as if at real time before it
+            s_back = s0 - (w0 - back)
+        else:  # between the two oldest cycles kept
+            s_back = s0 + (s1 - s0) * ((back - w0) / (w1 - w0) if w1 > w0 else 0.0)
+        self.lead_used_s = s - s_back
         return self.lead_used_s
 
     def hold(self) -> None:
@@ -176,6 +207,7 @@ class PredictorCorrector:
         self._clock = None
         self._history.clear()
         self._command_time = None
+        self._sent.clear()
 
     def summary(self) -> dict:
         return {"steps": self.steps, "late_steps": self.late_steps, "clock_waits": self.clock_waits,

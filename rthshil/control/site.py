@@ -89,7 +89,9 @@ class SiteCore:
         self.trials = 0
         self.commits = 0
         self.last_disp = np.zeros(self.map.dofs)  # the last trial's, client units
-        self.max_step_m = max_step_m
+        # realtime commands keep 10 % under the server's per-cycle limit (as the ramps do): the
+        # server bounds against what the robot reports it applied, which may lag our last command
+        self.max_step_m = 0.9 * max_step_m
         self.clipped_steps = 0  # realtime: cycles whose command moved further than the step limit (clipped)
         self.x_target = np.zeros(n)
         self.measured = np.zeros(n)  # the newest (m per axis, from the start)

@@ -60,17 +60,17 @@ class RealtimeSettings:
     compensator: Literal["none", "lead", "extrapolation", "ats"] = "lead"
     lead_s: float | None = None  # the delay to compensate; unset: the emulated lab's pre-delay
     # the site's clock runs at most this far past the newest target (the motion extrapolated);
-    # beyond, it waits for the client (the test slows down there, each late step counted) instead
-    # of the robot running ahead of the analysis. 0: the clock never passes the client (the
-    # emulated lab on a 2-core machine: 0.6 % RMS against the all-numerical frame, 2.6 % at 1 ms,
-    # 6 % at 4 ms); a client that keeps real time with some jitter may want a step or two
-    max_extrapolation_s: float = 0.0
+    # beyond, it waits for the client (the test slows down there) instead of the robot running
+    # ahead of the analysis. Unset: one client step (the client sends its next target after the
+    # reply to this one: it needs up to a step to do so); 0: the clock never passes the client
+    max_extrapolation_s: float | None = None
     late_after_s: float = 0.0  # a step that arrives later than its instant plus this is late
 
     def __post_init__(self) -> None:
         if self.lead_s is not None and not (math.isfinite(self.lead_s) and 0.0 <= self.lead_s <= 0.5):
             raise ConfigError(f"'site.realtime.lead_s' must lie in [0, 0.5] s, got {self.lead_s!r}")
-        if not (math.isfinite(self.max_extrapolation_s) and 0.0 <= self.max_extrapolation_s <= 0.5):
+        m = self.max_extrapolation_s
+        if m is not None and not (math.isfinite(m) and 0.0 <= m <= 0.5):
             raise ConfigError(f"'site.realtime.max_extrapolation_s' must lie in [0, 0.5] s, "
                               f"got {self.max_extrapolation_s!r}")
         if not (math.isfinite(self.late_after_s) and self.late_after_s >= 0):

@@ -76,9 +76,8 @@ class SiteSupervisor:
         s, task = self.core.settings, self.task
         kwargs: dict[str, Any] = {"silent_after_s": s.silent_after_s, "reading_timeout_s": s.slow.settle_timeout_s
                                   * (s.slow.corrections + 2) + 30.0}
-        if self.run.protocol == "actor":
-            return ActorSession(self.core, channel, task.axis_force_now, udp=udp, **kwargs)
-        return GenericClientSession(self.core, channel, task.axis_force_now, **kwargs)
+        cls = ActorSession if self.run.protocol == "actor" else GenericClientSession
+        return cls(self.core, channel, task.axis_force_now, udp=udp, **kwargs)
 
     async def _supervise(self) -> None:
         run = self.run

@@ -59,7 +59,9 @@ class Session:
     protocol = "session"
 
     def __init__(self, core: SiteCore, channel: Channel, force_now: Callable[[float], np.ndarray],
-                 silent_after_s: float, reading_timeout_s: float = 30.0, clock: Callable[[], float] = time.monotonic):
+                 silent_after_s: float, reading_timeout_s: float = 30.0, clock: Callable[[], float] = time.monotonic,
+                 udp: bool = False):
+        self.udp = udp
         self.core = core
         self.channel = channel
         self.force_now = force_now
@@ -103,6 +105,14 @@ class Session:
     async def message(self) -> bool:
         """One client message; True for DIE."""
         raise NotImplementedError
+
+    async def udp_handshake(self) -> None:
+        """Over UDP both clients first send the byte ``a`` and wait for ``b`` (OpenSees' and
+        OpenFresco's UDP sockets alike)."""
+        hello = await self.channel.receive(1, self.silent_after_s)
+        if hello != p.ACTOR_HANDSHAKE_UDP[0]:
+            raise p.ProtocolError(f"the UDP handshake is {hello!r}, not {p.ACTOR_HANDSHAKE_UDP[0]!r}")
+        self.channel.send(p.ACTOR_HANDSHAKE_UDP[1])
 
     async def until_ready(self) -> None:
         """The robot at rest, its zero taken and its stiffness known (or the run held)."""
@@ -209,6 +219,8 @@ class GenericClientSession(Session):
     protocol = "generic-client"
 
     async def setup(self) -> None:
+        if self.udp:
+            await self.udp_handshake()
         data = await self.channel.receive(p.GENERIC_SETUP_BYTES, self.silent_after_s)
         self.layout = p.generic_client_layout(data, self.core.map.dofs)
         r = self.report
@@ -230,17 +242,10 @@ class ActorSession(Session):
 
     protocol = "actor"
 
-    def __init__(self, *args, udp: bool = False, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.udp = udp
-
     async def setup(self) -> None:
         ch, r = self.channel, self.report
         if self.udp:
-            hello = await ch.receive(1, self.silent_after_s)
-            if hello != p.ACTOR_HANDSHAKE_UDP[0]:
-                raise p.ProtocolError(f"the UDP handshake is {hello!r}, not {p.ACTOR_HANDSHAKE_UDP[0]!r}")
-            ch.send(p.ACTOR_HANDSHAKE_UDP[1])
+            await self.udp_handshake()
             order = "<"
         else:
             data = await ch.receive(4, self.silent_after_s)
