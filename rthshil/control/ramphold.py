@@ -8,7 +8,9 @@ command holds. The hold is judged after ``settle_s``: once the measured position
 ``tolerance_mm`` of the target, force and position are averaged over ``average_s`` and the
 reading is :attr:`RampHold.reading`. A hold that does not settle within ``settle_timeout_s``
 (a compliant robot, a stiff specimen) is corrected by its error, up to ``corrections`` times;
-after that the reading is taken anyway and counted as unsettled.
+after that the reading is taken anyway and counted as unsettled. A stale force (NaN) inside the
+averaging window is left out (the window takes one more cycle): a reading never holds a sample
+the sensor did not give.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ class RampHold:
         self.phase = "idle"  # idle (nothing asked), ramp, settle, average, read
         self.unsettled = 0  # readings taken without the position settled
         self.corrections_total = 0
+        self.stale_skipped = 0  # cycles left out of an average because their force sample was stale
         self.max_step_sent_m = 0.0
         self._start = self.command.copy()
         self._end = self.command.copy()
@@ -108,6 +111,9 @@ class RampHold:
                         self.unsettled += 1
                         self._begin_average()
         elif self.phase == "average":
+            if not (np.all(np.isfinite(force_n)) and np.all(np.isfinite(measured_m))):
+                self.stale_skipped += 1  # a stale force (or a lost cycle): not in the average, one more cycle
+                return self.command
             self._k += 1
             self._sum_f += force_n
             self._sum_x += measured_m

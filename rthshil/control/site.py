@@ -112,6 +112,17 @@ class SiteCore:
         self.refused[reason] = self.refused.get(reason, 0) + 1
         return reason
 
+    @property
+    def measuring(self) -> bool:
+        """A reading depends on the sensor now: the probe, a slow hold in progress, real-time steps."""
+        if self.phase == "probe":
+            return True
+        if self.phase != "ready":
+            return False
+        if self.predictor is not None:
+            return self.predictor.steps > 0
+        return self.ramp.phase in ("ramp", "settle", "average")
+
     def submit(self, disp: np.ndarray, vel: np.ndarray, accel: np.ndarray, time_s: float,
                now_s: float) -> str | None:
         """A client's trial (its element DOFs' displacement, velocity, acceleration in its units, and
@@ -182,19 +193,22 @@ class SiteCore:
         """Measured positions (m) and forces (N, F' less nothing) of the axes; the command (m)."""
         if np.all(np.isfinite(measured_m)):
             self.measured = np.asarray(measured_m, dtype=float)
+        fresh = bool(np.all(np.isfinite(force_n)))
         if self.phase == "settle":
-            if np.all(np.isfinite(force_n)):
-                self._settle_sum += force_n
-                self._settle_n += 1
+            if not fresh:  # a stale force: not in the start's mean, one more cycle of rest
+                return self.ramp.command
+            self._settle_sum += force_n
+            self._settle_n += 1
             self._settle_left -= 1
             if self._settle_left <= 0 and self._settle_n:
                 self.f_home = self._settle_sum / self._settle_n
                 self._start_probe_or_ready()
             return self.ramp.command
-        if np.all(np.isfinite(force_n)):
-            self.force = np.asarray(force_n, dtype=float) - self.f_home
+        relative = np.asarray(force_n, dtype=float) - self.f_home  # NaN where stale: a hold's average restarts
+        if fresh:
+            self.force = relative
         if self.phase == "probe":
-            cmd = self.ramp.cycle(self.measured, self.force)
+            cmd = self.ramp.cycle(self.measured, relative)
             if self.ramp.reading is not None:
                 self._probe.append(self.ramp.reading)
                 if self._probe_targets:
@@ -206,7 +220,7 @@ class SiteCore:
             if self.predictor is not None:
                 return self._bounded(self.predictor.cycle(now_s, self.measured))
             had = self.ramp.reading is not None
-            cmd = self.ramp.cycle(self.measured, self.force)
+            cmd = self.ramp.cycle(self.measured, relative)
             if not had and self.ramp.reading is not None and self.on_ready is not None:
                 self.on_ready()
             return cmd
@@ -266,7 +280,8 @@ class SiteCore:
             "max_step_sent_mm": self.ramp.max_step_sent_m * 1e3,
         }
         if self.predictor is None:
-            out.update(unsettled_holds=self.ramp.unsettled, corrections=self.ramp.corrections_total)
+            out.update(unsettled_holds=self.ramp.unsettled, corrections=self.ramp.corrections_total,
+                       stale_skipped=self.ramp.stale_skipped)
         else:
             out.update(self.predictor.summary(), clipped_steps=self.clipped_steps)
         return out

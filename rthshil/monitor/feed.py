@@ -172,6 +172,9 @@ class MonitorFeed(Listener):
             "repeated_trials": t.get("repeated_trials", math.nan),
             "force_age_p99_us": t.get("force_age_us", {}).get("p99_us", math.nan),
         }
+        site = t.get("site")
+        if site:  # a site run: the client's trials and late steps (real time)
+            values |= {"site_trials": site.get("trials", math.nan), "site_late_steps": site.get("late_steps", 0)}
         progress = task.progress()
         if progress is not None:
             values |= {"phase": PHASE_CODES[progress.phase], "trial": progress.trial, "trials": progress.trials,

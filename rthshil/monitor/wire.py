@@ -61,7 +61,7 @@ STATUS_FIELDS = (
     "phase", "trial", "trials", "held", "stop", "repeated_trials", "force_age_p99_us",
     "invalid_force_samples", "sensor_replies", "sensor_timeouts", "sensor_errors", "sensor_saturated",
     "sensor_status_errors", "sensor_stuck_gauge", "sensor_status_word", "sensor_flags",
-    "feed_dropped", "robot_time_s",
+    "feed_dropped", "robot_time_s", "site_trials", "site_late_steps",
 )
 TRIAL_FIELDS = (
     "trial", "e_rms_rel", "e_max_m", "npc_max_force_n", "npc_energy_j", "max_abs_deviation_m", "completed",

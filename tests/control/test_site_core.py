@@ -170,3 +170,76 @@ def test_a_stiffness_probe_that_finds_nothing_holds_the_site():
     core = SiteCore(SiteSettings(settle_s=0.04), "slow", CYCLE, STEP)
     run_core(core, DelayedSpring(k=0.0), 600)
     assert core.phase == "held" and "no positive stiffness" in core.fault
+
+
+def test_a_stale_force_is_never_part_of_a_mean():
+    rh = RampHold(SlowSettings(max_speed_mm_s=1000.0), CYCLE, 1, STEP)
+    rh.impose(np.array([0.001]))
+    robot = DelayedSpring()
+    x, f = np.zeros(1), np.zeros(1)
+    for k in range(300):
+        cmd = rh.cycle(x, f)
+        x, f = robot(cmd)
+        if rh.phase == "average" and rh.stale_skipped == 0:
+            f = np.array([math.nan])  # one stale sample inside the window
+        if rh.reading is not None:
+            break
+    assert rh.stale_skipped == 1 and rh.reading is not None
+    assert rh.reading.force_n[0] == pytest.approx(20.0)
+    core = SiteCore(SiteSettings(settle_s=0.1, stiffness_n_per_m=(2e4,)), "slow", CYCLE, STEP)
+    for k in range(25):  # 25 cycles of rest, the tenth stale (and far off, as a broken reading would be)
+        core.cycle(k * CYCLE, np.zeros(1), np.array([math.nan if k == 10 else 5.0]))
+    assert core.phase == "settle"  # one more cycle of rest for the stale one
+    core.cycle(0.1, np.zeros(1), np.array([5.0]))
+    assert core.phase == "ready" and core.f_home[0] == 5.0
+
+
+class DeadSensor:
+    """A force source whose samples stopped at t = 0 (what an FTSensor gives once its sensor is gone)."""
+
+    def __init__(self):
+        from ftsensor import Sample, SampleFlag
+
+        self.sample = Sample(0.0, 1e-4, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0,) * 6, 0, SampleFlag.OK)
+
+    def valid_sample_at(self, t):
+        return self.sample
+
+    @property
+    def latest(self):
+        return self.sample
+
+    def summary(self):
+        return {}
+
+
+def test_a_dead_sensor_faults_the_site_only_while_a_reading_depends_on_it():
+    from rthshil.protocol.codec import RobMessage
+    from rthshil.rsi.settings import ForceChannel
+    from rthshil.rsi.site import SiteTask
+
+    core = SiteCore(SiteSettings(settle_s=0.1, stiffness_n_per_m=(2e4,)), "slow", CYCLE, STEP)
+    core.phase, core.f_home = "ready", np.zeros(1)
+    task = SiteTask(core, DeadSensor(), ForceChannel())
+    msg = RobMessage(1, None, {"RIst": (0.0, 0.0, 900.0, 0.0, 0.0, 0.0)})
+    task.on_cycle(msg, 0.0, 1, 10.0)  # idle, no client: counted, no fault
+    assert task.fault is None and task.sensor_gaps == 1
+    z = np.zeros(2)
+    assert core.submit(np.array([0.0, 0.001]), z, z, 0.0, 10.0) is None
+    task.on_cycle(msg, 0.004, 1, 10.004)
+    assert "force sensor: no valid force" in task.fault and core.phase == "held"
+
+
+def test_the_projects_compensators_can_lead_the_motion_instead():
+    """compensator = "extrapolation": the project's polynomial extrapolation of the target, 10 ms
+    ahead; on a ramp it leads by exactly that."""
+    pc = PredictorCorrector(RealtimeSettings(compensator="extrapolation"), CYCLE, 1, 0.010)
+    v = 0.05
+    c = 0.0
+    for i in range(400):
+        t = i * 0.001
+        pc.target(t, np.array([v * t]), np.array([v]), np.zeros(1), now_wall=max(0.0, t - 0.0009))
+        if i % 4 == 3:
+            c = pc.cycle(t, np.zeros(1))[0]
+    assert c == pytest.approx(v * (0.399 + 0.010), rel=1e-6)
+    assert pc.summary()["compensators"][0]["kind"] == "extrapolation"

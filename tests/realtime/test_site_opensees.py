@@ -54,9 +54,12 @@ def test_slow_mode_with_a_bilinear_specimen_gives_the_steel01_frame_within_3_per
 
 
 def test_real_time_mode_at_1_ms_steps_is_within_5_percent_rms(tmp_path):
+    """The emulated lab's ideal robot (exactly its 10 ms delay each side): with the KR16's model in
+    the same process as well, a 2-core machine keeps the client's 1 ms steps less well, and the
+    result depends on how busy the machine is (docs/opensees-site.md, "Measured")."""
     args = ["--dt", "0.001", "--duration", "3.0"]
-    hybrid, code, summary = run_hybrid(tmp_path, SPRING + ["--mode", "realtime", "--set", "site.stiffness_n_per_m=[2e4]"],
-                                       args)
+    hybrid, code, summary = run_hybrid(tmp_path, SPRING + ["--mode", "realtime", "--actuator", "ideal",
+                                                           "--set", "site.stiffness_n_per_m=[2e4]"], args)
     assert_clean(code, summary)
     site = summary["site"]
     assert site["steps"] == 3001 and summary["late_steps"] == site["late_steps"] >= 0

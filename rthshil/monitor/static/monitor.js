@@ -160,6 +160,7 @@
     setVal("gaps", st.ipoc_gaps, 0); setVal("missed", st.cycles_missed, 0);
     setVal("stale", st.stale_ipoc, 0); setVal("rejected", st.rejected, 0); setVal("clipped", st.clipped, 0);
     setVal("invalid-force", st.invalid_force_samples, 0); setVal("force-age", st.force_age_p99_us, 0);
+    setVal("site-trials", st.site_trials, 0); setVal("site-late", st.site_late_steps, 0);
     setText($("sensor-status"), fmt(st.sensor_status_word));
     setText($("sensor-flags"), fmt(st.sensor_flags));
     setText($("sensor-errors"), [st.sensor_timeouts, st.sensor_errors, st.sensor_saturated].map((v) => fmt(v)).join(" / "));
