@@ -9,9 +9,10 @@ correction answering datagram n shows in RIst exactly pre + post later. The pre-
 delay is counted from the datagram the reply answers and includes the protocol's own cycle:
 it must be at least one cycle, since the controller can use a reply only at its next cycle.
 
-Robot models: the arms (``kr16``, ``irb120``) move their flange in 3-D by inverse kinematics;
-the 1-D models (``ideal``, ``second-order``, ``stewart``) run one per Cartesian axis. Rotational
-corrections are accepted and monitored by the controller but the models hold the orientation.
+Robot models: the arms (``kr16``, ``irb120``) move their flange's whole pose (translation and
+the turn A, B, C) by inverse kinematics; the 1-D models (``ideal``, ``second-order``, ``stewart``)
+run one per Cartesian axis, three translations and three angles. The specimen sees the flange's
+height (the paper's vertical interface).
 
 The specimen's force is kept in a bounded :class:`~rthshil.plant.ForceHistory`, so that a
 simulated sensor sampled at any recent instant, from its own thread, gets the force of that
@@ -28,6 +29,8 @@ from rthshil.model.specimen import make_specimen
 from rthshil.transfer.plant import CartesianMotion, ForceHistory, JointMotion, Plant
 
 __all__ = ["Cell"]
+
+DEG = math.pi / 180.0
 
 
 class Cell:
@@ -61,9 +64,12 @@ class Cell:
 
     def push_correction(self, t: float, correction: tuple[float, ...]) -> None:
         """The correction in force for the datagram at time ``t`` (after limits and mode): a
-        Cartesian offset (mm, X Y Z), or with axis corrections six joint offsets (deg)."""
-        scale = math.pi / 180.0 if isinstance(self.robot, JointMotion) else 1e-3
-        self.plant.command(t, [v * scale for v in correction])
+        Cartesian offset (mm X Y Z, deg A B C), or with axis corrections six joint offsets (deg)."""
+        if isinstance(self.robot, JointMotion):
+            self.plant.command(t, [v * DEG for v in correction])
+        else:  # X Y Z alone: no turn
+            x, y, z, a, b, c = (*correction, 0.0, 0.0, 0.0)[:6] if len(correction) == 3 else correction
+            self.plant.command(t, (x * 1e-3, y * 1e-3, z * 1e-3, a * DEG, b * DEG, c * DEG))
         self.t_last_correction = t
 
     def horizon(self) -> float:
@@ -77,9 +83,11 @@ class Cell:
         while plant.t + dt <= t_end + 1e-12:
             self.forces.append(plant.step())
 
-    def measured_offset_mm(self, t: float) -> tuple[float, float, float]:
-        """The post-delayed flange offset (what RIst shows) at time ``t``."""
-        return tuple(v * 1e3 for v in self.plant.measured(t))  # type: ignore[return-value]
+    def measured_offset_mm(self, t: float) -> tuple[float, ...]:
+        """The post-delayed flange offset (what RIst shows) at time ``t``: X Y Z (mm), the turn
+        A B C (deg)."""
+        m = self.plant.measured(t)
+        return (m[0] * 1e3, m[1] * 1e3, m[2] * 1e3, m[3] / DEG, m[4] / DEG, m[5] / DEG)
 
     def force_at(self, t: float) -> float:
         """The specimen's interface force (N) at time ``t``, interpolated between 1 ms steps

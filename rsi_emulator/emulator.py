@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import random
 import sys
 import time
@@ -32,7 +33,7 @@ from rthshil.model.settings import ControllerImperfections
 from rthshil.protocol.codec import Rejected, RobEncoder, SenDecoder
 from rthshil.protocol.cycle import check_cycle_ms
 from rthshil.protocol.ethernet import EthernetConfig
-from rthshil.transfer.plant import CartesianMotion, JointMotion
+from rthshil.transfer.plant import CartesianMotion, JointMotion, abc_rotation, kuka_abc_deg
 
 from .cell import Cell
 from .controller import AxisCorr, AxisCorrMon, PosCorr, PosCorrMon, RsiController, RsiStopped
@@ -180,10 +181,13 @@ class Emulator(asyncio.DatagramProtocol):
                 v[sl[f"RIst.{name}"]] = start[i] + meas[i]
             if f"RSol.{name}" in sl:
                 v[sl[f"RSol.{name}"]] = start[i] + (0.0 if axis else correction[i])
+        turned = meas[3:] if (meas[3] or meas[4] or meas[5]) else None
+        abc = start[3:] if turned is None else self._turned_abc(turned)
         for i, name in enumerate("ABC"):
-            for grp in ("RIst", "RSol"):
-                if f"{grp}.{name}" in sl:
-                    v[sl[f"{grp}.{name}"]] = start[3 + i] + (correction[3 + i] if grp == "RSol" and not axis else 0.0)
+            if f"RIst.{name}" in sl:
+                v[sl[f"RIst.{name}"]] = abc[i]
+            if f"RSol.{name}" in sl:
+                v[sl[f"RSol.{name}"]] = start[3 + i] + (0.0 if axis else correction[3 + i])
         joints = self.robot.joints_deg()
         for i in range(6):
             if f"AIPos.A{i + 1}" in sl:
@@ -193,6 +197,11 @@ class Emulator(asyncio.DatagramProtocol):
         if "Delay.D" in sl:
             v[sl["Delay.D"]] = self.controller.late_total
         return self.encoder.encode(ipoc, v)
+
+    def _turned_abc(self, turn_deg: tuple[float, ...]) -> tuple[float, float, float]:
+        """RIst's A B C (deg) of the start orientation turned by ``turn_deg`` about the Base's axes."""
+        turn = abc_rotation(*(math.radians(x) for x in turn_deg))
+        return kuka_abc_deg(turn @ self.robot.r_start)
 
     async def run(self, server: tuple[str, int] | None = None) -> dict:
         """Send to ``server`` (HOST, PORT; default the settings') until RSI stops; the summary."""
@@ -242,7 +251,7 @@ class Emulator(asyncio.DatagramProtocol):
                     next_stall += s.stall_every_s
                     time.sleep(s.stall_s)  # the whole controller process stalls, deadlines run on
                 # 2. the cell: this correction is in force from the datagram it answers
-                self.cell.push_correction(t - self.send_period_s, correction[:6] if self.space == "axis" else correction[:3])
+                self.cell.push_correction(t - self.send_period_s, correction[:6])
                 self.cell.advance_to(t + self.send_period_s)
                 # 3. the next datagram
                 ipoc += self.ipoc_step

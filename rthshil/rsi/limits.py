@@ -9,7 +9,8 @@
   one is never learned from);
 * :meth:`~LimitGuard.bound`: the correction is bounded absolutely (from the RSI_ON pose, per
   axis) and per cycle against the correction the robot reports it has applied (the server's own
-  last reply where the robot sends no RSol). A non-finite value keeps the last one and is a fault.
+  last reply where the robot sends no RSol), the rotations A, B, C as the translations (their
+  differences taken across KUKA's +-180 deg wrap). A non-finite value keeps the last one and is a fault.
 """
 
 from __future__ import annotations
@@ -20,6 +21,12 @@ from typing import Sequence
 from ..model.period import CommandPeriod
 from ..protocol.codec import RobMessage
 from .settings import Limits
+
+
+def _turn(deg: float) -> float:
+    """An angle difference (deg) in [-180, 180): KUKA's A, B, C wrap at +-180 (a flange pointing
+    down has C near 180, and a small turn past it reads near -180)."""
+    return (deg + 180.0) % 360.0 - 180.0
 
 
 class LimitGuard:
@@ -69,8 +76,12 @@ class LimitGuard:
         else:
             sol = msg.pose("RSol")
             if sol is not None and self._sol0 is not None:
-                applied = (sol[0] - self._sol0[0], sol[1] - self._sol0[1], sol[2] - self._sol0[2])
+                s0 = self._sol0
+                applied = (sol[0] - s0[0], sol[1] - s0[1], sol[2] - s0[2],
+                           _turn(sol[3] - s0[3]), _turn(sol[4] - s0[4]), _turn(sol[5] - s0[5]))
                 if max(abs(applied[0]), abs(applied[1]), abs(applied[2])) > lim.max_translation_mm + lim.max_step_mm:
+                    return "implausible_correction"
+                if max(abs(applied[3]), abs(applied[4]), abs(applied[5])) > lim.max_rotation_deg + lim.max_step_deg:
                     return "implausible_correction"
                 self.applied = applied
         if pose is not None:
@@ -94,7 +105,7 @@ class LimitGuard:
                 prev = applied[axis] if applied is not None else last[axis]
             else:
                 cap, step = lim.max_rotation_deg, lim.max_step_deg
-                prev = last[axis]
+                prev = applied[axis] if applied is not None else last[axis]
             if not math.isfinite(v):  # NaN or inf: keep the last value (the server stops)
                 nonfinite = clipped = True
                 continue

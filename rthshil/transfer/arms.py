@@ -182,11 +182,15 @@ class ArmActuator(InterfaceMotion):
         self._z = z0
         self._v = 0.0
         self.flange = self._p_start.copy()
+        self.flange_rotation = self._r_start.copy()
         self._ik_age = 4  # the IK's first step takes a fresh Jacobian, not the last trial's inverse
 
     # -- one 1 kHz step ------------------------------------------------------------------------
-    def joint_reference_offset(self, dx: float, dy: float, dz: float) -> np.ndarray:
-        """Joint angles (rad) that move the flange by (dx, dy, dz) m from the start pose.
+    def joint_reference_offset(self, dx: float, dy: float, dz: float,
+                               rotation: np.ndarray | None = None) -> np.ndarray:
+        """Joint angles (rad) that move the flange by (dx, dy, dz) m from the start pose, and turn
+        it by ``rotation`` (a 3 x 3 rotation about the base's axes at the flange: the target is
+        ``rotation @ R_start``; None holds the start's orientation).
 
         One Newton step from the previous reference per 1 ms: the move is about 10 um, and the
         error left after the step is quadratic in it (below 1e-10 m). The Jacobian's inverse is
@@ -197,6 +201,7 @@ class ArmActuator(InterfaceMotion):
         px, py, pz = self._p_start_f
         target_p = self._target
         target_p[0], target_p[1], target_p[2] = px + dx, py + dy, pz + dz  # a tuple would be converted each step
+        target_r = self._r_start if rotation is None else rotation @ self._r_start
         q = self.q_ref
         e = self._err
         for i in range(8):
@@ -208,7 +213,7 @@ class ArmActuator(InterfaceMotion):
                 pin.forwardKinematics(m, d, q)
                 pose = pin.updateFramePlacement(m, d, fid)
             e[:3] = target_p - pose.translation
-            e[3:] = pin.log3(self._r_start.dot(pose.rotation.T))
+            e[3:] = pin.log3(target_r.dot(pose.rotation.T))
             if refresh:
                 self._jinv = np.linalg.inv(jac)
                 self._ik_age = 0
@@ -225,9 +230,9 @@ class ArmActuator(InterfaceMotion):
     def step(self, dt: float, reference: float) -> None:
         self.step_offset(dt, 0.0, 0.0, reference - self.z0)
 
-    def step_offset(self, dt: float, dx: float, dy: float, dz: float) -> None:
-        """Track the flange offset (dx, dy, dz) m from the start pose for ``dt`` seconds."""
-        self.step_joints(dt, self.joint_reference_offset(dx, dy, dz))
+    def step_offset(self, dt: float, dx: float, dy: float, dz: float, rotation: np.ndarray | None = None) -> None:
+        """Track the flange offset (dx, dy, dz) m (and ``rotation``) from the start pose for ``dt`` s."""
+        self.step_joints(dt, self.joint_reference_offset(dx, dy, dz, rotation))
 
     def step_joints(self, dt: float, q_ref: np.ndarray) -> None:
         """Track the joint reference ``q_ref`` (rad) for ``dt`` seconds: the joint limits clip it
@@ -258,7 +263,9 @@ class ArmActuator(InterfaceMotion):
         # the flange's pose and velocity at the new state (frame velocity in LOCAL_WORLD_ALIGNED)
         m, d, fid = self.model, self.data_act, self.fid
         pin.forwardKinematics(m, d, self.q, self.qd)
-        self.flange = pin.updateFramePlacement(m, d, fid).translation.copy()
+        pose = pin.updateFramePlacement(m, d, fid)
+        self.flange = pose.translation.copy()
+        self.flange_rotation = pose.rotation.copy()
         self._z = float(self.flange[2]) + self.z_offset
         self._v = float(pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear[2])
 

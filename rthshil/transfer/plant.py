@@ -106,6 +106,14 @@ class VerticalMotion:
         return self.actuator.limit_violations
 
 
+def abc_rotation(a: float, b: float, c: float) -> np.ndarray:
+    """The rotation of KUKA angles A, B, C (rad): about Z by A, then Y by B, then X by C (Z-Y-X)."""
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    return np.array([[ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+                     [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+                     [-sb, cb * sc, cb * cc]])
+
+
 def kuka_abc_deg(rotation: np.ndarray) -> tuple[float, float, float]:
     """KUKA A, B, C (deg): Z-Y-X Euler angles of a rotation matrix."""
     r = rotation
@@ -119,14 +127,18 @@ def kuka_abc_deg(rotation: np.ndarray) -> tuple[float, float, float]:
 
 
 class CartesianMotion:
-    """A flange moved by a Cartesian offset (m) from its start pose; the interface hangs from it.
+    """A flange moved by a Cartesian offset from its start pose; the interface hangs from it.
 
-    Arms move their flange in 3-D by inverse kinematics (:class:`~rthshil.robot_arm.ArmActuator`);
-    the 1-D models run one per axis. Orientation is held. ``start_mm`` is the start pose as the
-    controller reports it (mm, deg), ``z0`` the interface height (m) at the start.
+    Six references: the translation (m, Base frame) and the turn A, B, C (rad, KUKA's Z-Y-X angles
+    of a rotation about the Base's axes at the flange: the target orientation is
+    ``abc_rotation(a, b, c) @ R_start``), what RKorr carries. Arms move their flange by inverse
+    kinematics of the whole pose (:class:`~rthshil.transfer.arms.ArmActuator`); the 1-D models run
+    one per axis (three translations, three angles). ``start_mm`` is the start pose as the
+    controller reports it (mm, deg), ``z0`` the interface height (m) at the start. The positions
+    are the six offsets the flange has actually moved.
     """
 
-    axes = 3
+    axes = 6
 
     def __init__(self, actuator: str, dt: float = 0.001, z0: float = 0.0, options: dict[str, Any] | None = None,
                  command_steps: int | None = None):
@@ -140,8 +152,9 @@ class CartesianMotion:
             p = self.arm.pose_start.translation * 1e3
             self.start_mm = (*p.tolist(), *kuka_abc_deg(self.arm.pose_start.rotation))
         else:
-            self.axes_models = [make_actuator(actuator, dt, **opts) for _ in range(3)]
+            self.axes_models = [make_actuator(actuator, dt, **opts) for _ in range(6)]
             self.start_mm = DEFAULT_START_MM
+        self.r_start = abc_rotation(*(math.radians(v) for v in self.start_mm[3:]))
         self.rest = (0.0,) * self.axes
         self.reset()
 
@@ -154,16 +167,21 @@ class CartesianMotion:
 
     def step(self, dt: float, reference: Sequence[float]) -> None:
         if self.arm is not None:
-            self.arm.step_offset(dt, reference[0], reference[1], reference[2])
+            a, b, c = reference[3], reference[4], reference[5]
+            turn = abc_rotation(a, b, c) if (a or b or c) else None  # None: the start's orientation, held
+            self.arm.step_offset(dt, reference[0], reference[1], reference[2], turn)
         else:
             for a, o in zip(self.axes_models, reference):
                 a.step(dt, o)
 
     def positions(self) -> tuple[float, ...]:
-        """Actual flange offset from the start pose (m)."""
+        """Actual flange offset from the start pose: translation (m), turn A, B, C (rad)."""
         if self.arm is not None:
-            d = self.arm.flange - self.arm.pose_start.translation
-            return float(d[0]), float(d[1]), float(d[2])
+            arm = self.arm
+            d = arm.flange - arm.pose_start.translation
+            turn = arm.flange_rotation @ arm.pose_start.rotation.T
+            a, b, c = (math.radians(v) for v in kuka_abc_deg(turn))
+            return float(d[0]), float(d[1]), float(d[2]), a, b, c
         return tuple(a.position for a in self.axes_models)
 
     @property

@@ -119,8 +119,8 @@ def test_arm_robot_reports_its_pose_and_joints():
     assert abs(abs(robot.start_mm[4]) - 180.0) < 1e-6 or abs(robot.start_mm[3]) == pytest.approx(180.0)
     q_start = robot.joints_deg()
     for _ in range(500):
-        robot.step(0.001, (1e-3, 0.0, -2e-3))
-    assert robot.positions() == pytest.approx((1e-3, 0.0, -2e-3), abs=1e-6)
+        robot.step(0.001, (1e-3, 0.0, -2e-3, 0.0, 0.0, 0.0))  # X Y Z (m), no turn
+    assert robot.positions() == pytest.approx((1e-3, 0.0, -2e-3, 0.0, 0.0, 0.0), abs=1e-6)
     # the joints it reports (AIPos) put the flange where it says, by an independent forward kinematics
     model, fid = load_arm("kr16")
     data = model.createData()

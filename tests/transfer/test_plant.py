@@ -25,10 +25,10 @@ def test_an_ideal_plant_shows_a_command_pre_plus_post_later(table1):
 def test_the_cartesian_robot_carries_the_specimen_on_its_z_axis(table1):
     robot = CartesianMotion("ideal", 0.001, table1.z0)
     plant = Plant(robot, 0.004, 0.004, 0.001, Specimen(table1))
-    plant.command(0.0, (0.002, 0.0, -0.020))  # 20 mm down: the lower mass lands on the ground
+    plant.command(0.0, (0.002, 0.0, -0.020, 0.0, 0.0, 0.0))  # 20 mm down: the lower mass lands on the ground
     for _ in range(400):
         f = plant.step()
-    assert plant.measured(plant.t) == pytest.approx((0.002, 0.0, -0.020))
+    assert plant.measured(plant.t) == pytest.approx((0.002, 0.0, -0.020, 0.0, 0.0, 0.0))
     assert robot.interface_height_m == pytest.approx(table1.z0 - 0.020) and f < -5.0
 
 
