@@ -2,7 +2,19 @@
 
 from __future__ import annotations
 
+import ipaddress
+
 from .config import ConfigError
+
+
+def is_loopback(host: str) -> bool:
+    """``host`` is this computer only: ``localhost`` or a loopback address (127.0.0.0/8, ::1)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 def parse_host_port(text: str, default_port: int | None = None, option: str = "address") -> tuple[str, int]:

@@ -74,6 +74,18 @@ def monitor_launcher(args: argparse.Namespace):
     return MonitorLauncher(args.monitor, args.monitor_allow_remote, args.monitor_linger_s, args.monitor_token_file)
 
 
+def with_monitor(launcher, run):
+    """``run()``'s summary with the monitor's beside it; the monitor closed whatever happens."""
+    try:
+        summary = run()
+    finally:
+        if launcher is not None:
+            launcher.close()
+    if launcher is not None:
+        summary["monitor"] = launcher.summary()
+    return summary
+
+
 def add_touch_off_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--touch-off", action="store_true",
                    help="before the first trial, probe slowly for the specimen's contact and correct the interface's "

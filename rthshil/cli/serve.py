@@ -8,7 +8,7 @@ from ..base.cliargs import count, existing_file, output_file, positive
 from ..base.config import ConfigError
 from ..base.hostport import parse_host_port
 from ..base.jsonfile import write_json
-from .common import add_monitor_args, monitor_launcher
+from .common import add_monitor_args, monitor_launcher, with_monitor
 
 
 def add_parser(sub) -> None:
@@ -55,12 +55,6 @@ def run(args: argparse.Namespace) -> int:
                     tuple(a.strip() for a in args.axes.split(",") if a.strip()) if args.axes else (), args.touch_off)
     check(cfg, plan)  # before the sensor is opened
     launcher = monitor_launcher(args)  # its address checked before the sensor opens
-    try:
-        summary = asyncio.run(serve(cfg, plan, launcher.start if launcher is not None else None))
-    finally:
-        if launcher is not None:
-            launcher.close()
-    if launcher is not None:
-        summary["monitor"] = launcher.summary()
+    summary = with_monitor(launcher, lambda: asyncio.run(serve(cfg, plan, launcher.start if launcher else None)))
     write_json(args.json, summary)
     return 1 if summary.get("fault") else 0

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import sys
 
 from ..base.cliargs import existing_file, non_negative, output_file, positive
 from ..base.config import ConfigError
-from ..base.hostport import parse_host_port
+from ..base.hostport import is_loopback, parse_host_port
 from ..base.jsonfile import write_json
 from ..transfer.registry import ACTUATORS
 from .common import (
@@ -19,6 +18,7 @@ from .common import (
     monitor_launcher,
     period_from_args,
     scenario_from_args,
+    with_monitor,
 )
 
 DEFAULT_LISTEN = "127.0.0.1:8090"
@@ -56,15 +56,6 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
 def _check_free(host: str, port: int, transport: str) -> None:
     """The client's address can be bound (before a lab starts behind it)."""
     import socket
@@ -80,14 +71,12 @@ def _check_free(host: str, port: int, transport: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import asyncio
-
     from ..model.overrides import apply_overrides
     from ..site.listener import resolve_client
-    from ..site.run import SiteRun, run_emulated_site, run_rsi_site
+    from ..site.run import SiteRun
 
     host, port = parse_host_port(args.listen, 8090, "--listen")
-    if not _is_loopback(host) and not args.allow_remote:
+    if not is_loopback(host) and not args.allow_remote:
         raise ConfigError(f"--listen {host} is not a loopback address: a site is a control channel to a robot; "
                           "add --allow-remote to bind it (and --client for the one address admitted)")
     _check_free(host, port, args.transport)
@@ -95,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         client_ip = resolve_client(args.client)
     except ValueError as exc:
         raise ConfigError(f"--client: {exc}") from None
-    if not _is_loopback(client_ip) and _is_loopback(host):
+    if not is_loopback(client_ip) and is_loopback(host):
         raise ConfigError(f"--client {args.client} cannot reach --listen {host} (a loopback address): "
                           "listen on the address the client reaches, with --allow-remote")
     axes = tuple(a.strip() for a in args.axes.split(",") if a.strip())
@@ -113,40 +102,43 @@ def run(args: argparse.Namespace) -> int:
     if launcher is not None:
         def monitor(server):
             return launcher.start(server, f"site: {scenario.name} ({args.protocol}, {args.mode})", None)
-    try:
-        if args.lab == "emulated":
-            for option in ("config", "robot", "rsi_listen", "ethernet_config", "can"):
-                if getattr(args, option) is not None:
-                    raise ConfigError(f"--{option.replace('_', '-')} is for --lab rsi")
-            from ..lab.loopback import loopback_transfer
-
-            period = period_from_args(args)
-            transfer = loopback_transfer(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,
-                                         args.motion_model, period)
-            summary = asyncio.run(run_emulated_site(scenario, transfer, plan, period, monitor=monitor))
-        else:
-            for option in ("actuator", "delay_ms", "motion_model"):
-                if getattr(args, option) is not None:
-                    raise ConfigError(f"--{option.replace('_', '-')} is for --lab emulated")
-            from ..protocol.ethernet import load_ethernet_config
-            from ..rsi.settings import load_serve_config
-
-            cfg = load_serve_config(args.config)
-            srv = cfg.server
-            eth = load_ethernet_config(args.ethernet_config
-                                       or (cfg.path(srv.ethernet_config) if srv.ethernet_config else None))
-            rsi_host, rsi_port = (parse_host_port(args.rsi_listen, eth.port, "--rsi-listen") if args.rsi_listen
-                                  else (srv.listen, eth.port))
-            summary = asyncio.run(run_rsi_site(scenario, cfg, eth, args.robot or srv.robot, rsi_host, rsi_port, plan,
-                                               args.can, monitor=monitor))
-    finally:
-        if launcher is not None:
-            launcher.close()
-    if launcher is not None:
-        summary["monitor"] = launcher.summary()
+    summary = with_monitor(launcher, lambda: _run_lab(args, scenario, plan, monitor))
     write_json(args.json, summary)
     site = summary["site"]
     print(f"site: {site['trials']} trials, {site['commits']} commits, ended {summary['ended']}"
           + (f", {summary['late_steps']} late steps" if args.mode == "realtime" else "")
           + (f"; FAULT {summary['fault']}" if summary.get("fault") else ""), file=sys.stderr)
     return 1 if summary.get("fault") else 0
+
+
+def _run_lab(args: argparse.Namespace, scenario, plan, monitor) -> dict:
+    """The site with the lab ``--lab`` names behind it; its summary."""
+    import asyncio
+
+    from ..site.run import run_emulated_site, run_rsi_site
+
+    if args.lab == "emulated":
+        for option in ("config", "robot", "rsi_listen", "ethernet_config", "can"):
+            if getattr(args, option) is not None:
+                raise ConfigError(f"--{option.replace('_', '-')} is for --lab rsi")
+        from ..lab.loopback import loopback_transfer
+
+        period = period_from_args(args)
+        transfer = loopback_transfer(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,
+                                     args.motion_model, period)
+        return asyncio.run(run_emulated_site(scenario, transfer, plan, period, monitor=monitor))
+    else:
+        for option in ("actuator", "delay_ms", "motion_model"):
+            if getattr(args, option) is not None:
+                raise ConfigError(f"--{option.replace('_', '-')} is for --lab emulated")
+        from ..protocol.ethernet import load_ethernet_config
+        from ..rsi.settings import load_serve_config
+
+        cfg = load_serve_config(args.config)
+        srv = cfg.server
+        eth = load_ethernet_config(args.ethernet_config
+                                   or (cfg.path(srv.ethernet_config) if srv.ethernet_config else None))
+        rsi_host, rsi_port = (parse_host_port(args.rsi_listen, eth.port, "--rsi-listen") if args.rsi_listen
+                              else (srv.listen, eth.port))
+        return asyncio.run(run_rsi_site(scenario, cfg, eth, args.robot or srv.robot, rsi_host, rsi_port, plan,
+                                           args.can, monitor=monitor))

@@ -15,7 +15,6 @@ exits by itself; it also exits when the feed has been silent for a minute (a kil
 
 from __future__ import annotations
 
-import ipaddress
 import os
 import select
 import socket
@@ -25,27 +24,18 @@ import time
 from pathlib import Path
 
 from ..base.config import ConfigError
-from ..base.hostport import parse_host_port
+from ..base.hostport import is_loopback, parse_host_port
 from .feed import MonitorFeed
 from .token import new_token, write_token
 
 READY_TIMEOUT_S = 30.0
 
 
-def is_local(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
 def check_listen(listen: str, allow_remote: bool, option: str = "--monitor",
                  flag: str = "--monitor-allow-remote") -> tuple[str, int]:
     """``HOST:PORT`` of the page; a non-local address needs ``allow_remote`` (and a token)."""
     host, port = parse_host_port(listen, 8080, option)
-    if not is_local(host) and not allow_remote:
+    if not is_loopback(host) and not allow_remote:
         raise ConfigError(f"{option} {listen}: the monitor binds a non-local address only with "
                           f"{flag} (the page is then visible on that network; actions still "
                           "need the token)")

@@ -126,6 +126,16 @@ def _ati_netcanoem(spec: SensorSpec) -> ForceSource:
 register("ati-netcanoem", _ati_netcanoem)
 
 
+def sensor_status(source: ForceSource) -> dict[str, float]:
+    """A force source's numeric counters and its newest sample's status word and flags (what the
+    monitor's status shows)."""
+    out = {k: v for k, v in source.summary().items() if isinstance(v, (int, float))}
+    latest = source.latest
+    if latest is not None:
+        out["status_word"], out["flags"] = latest.status, latest.flags
+    return out
+
+
 def open_force_source(vendor: str, spec: SensorSpec) -> ForceSource:
     """The force source of ``vendor`` on ``spec``'s bus (not started)."""
     try:

@@ -36,7 +36,7 @@ from ..model.scenario import Scenario, at_command_period
 from ..protocol.codec import RobMessage
 from .axis import AxisCorrection
 from .forces import ForceSteps
-from .forcesource import ForceSource
+from .forcesource import ForceSource, sensor_status
 from .settings import JOINTS, ForceChannel, TrialHealth
 from .tasks import NAN, NO_ROW, ZERO, Progress
 
@@ -144,11 +144,7 @@ class RthsTask:
         return Progress(d.phase, d.trial, d.trials, self.loop.cycles, d.held, d.invalid_force_samples)
 
     def sensor_status(self) -> dict[str, float]:
-        out = {k: v for k, v in self.sensor.summary().items() if isinstance(v, (int, float))}
-        latest = self.sensor.latest
-        if latest is not None:
-            out["status_word"], out["flags"] = latest.status, latest.flags
-        return out
+        return sensor_status(self.sensor)
 
     # -- the cycle ---------------------------------------------------------------------------------
     def _starved(self, late: int, cycles: int) -> str | None:

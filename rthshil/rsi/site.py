@@ -26,7 +26,7 @@ import numpy as np
 from ..control.site import SiteCore
 from ..control.trials import TrialResult
 from ..protocol.codec import RobMessage
-from .forcesource import ForceSource
+from .forcesource import ForceSource, sensor_status
 from .settings import ForceChannel
 from .tasks import NAN, NO_ROW, Progress
 
@@ -122,11 +122,7 @@ class SiteTask:
                         self.stale_cycles)
 
     def sensor_status(self) -> dict[str, float]:
-        out = {k: v for k, v in self.sensor.summary().items() if isinstance(v, (int, float))}
-        latest = self.sensor.latest
-        if latest is not None:
-            out["status_word"], out["flags"] = latest.status, latest.flags
-        return out
+        return sensor_status(self.sensor)
 
     def operator_stop(self) -> None:
         self._fail("stopped by the operator")
