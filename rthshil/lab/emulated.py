@@ -68,9 +68,11 @@ class EmulatedLab:
     async def run(self, task: Task, cell_scenario: Scenario,
                   listeners: Callable[[RsiServer, Emulator], list[Listener]] = lambda s, e: [],
                   stop_when: Callable[[], bool] = lambda: False, tare_samples: int = 100,
-                  on_started: Callable[[RsiServer, Emulator], None] | None = None) -> LabRun:
+                  on_started: Callable[[RsiServer, Emulator], None] | None = None,
+                  handle_signals: bool | None = None) -> LabRun:
         """Run ``task`` against the emulated cell of ``cell_scenario`` until the task finishes,
-        ``stop_when()`` or the emulator stops; everything is closed on the way out."""
+        ``stop_when()``, the emulator stops or (``handle_signals``) SIGINT/SIGTERM; everything is
+        closed on the way out."""
         t, c = self.transfer, self.transfer.controller
         emu = Emulator(self.eth, EmulatorSettings(server=("127.0.0.1", 0), actuator=t.actuator,
                                                   actuator_options=t.actuator_options,
@@ -91,7 +93,8 @@ class EmulatedLab:
             emu_task = asyncio.create_task(emu.run(("127.0.0.1", port)))
             if on_started is not None:
                 on_started(server, emu)
-            server_summary = await runner.run(stop_when=lambda: stop_when() or emu_task.done(), stop_grace_s=0.1)
+            server_summary = await runner.run(stop_when=lambda: stop_when() or emu_task.done(), stop_grace_s=0.1,
+                                              handle_signals=handle_signals)
             emu.stop_requested = True
             emu_summary = await emu_task
         finally:

@@ -111,6 +111,14 @@ class SiteSupervisor:
             self.core.hold(fault)
         self.core.finish()
 
+    def ended_by(self, server_summary: dict) -> None:
+        """The lab stopped before the session did (SIGINT or SIGTERM, the robot gone, the emulator
+        stopped): that is the run's fault, the robot held where it was."""
+        if self.core.phase != "done":
+            why = server_summary.get("ended") or "the lab stopped"
+            self._end(f"the run ended before the client's DIE: {why}" if why != "interrupted"
+                      else "interrupted by the operator (SIGINT or SIGTERM) before the client's DIE")
+
     def close(self) -> None:
         if self._task is not None and not self._task.done():
             self._task.cancel()
@@ -157,9 +165,10 @@ async def run_emulated_site(scenario: Scenario, transfer: TransferSettings, run:
 
     try:
         out = await lab.run(task, at_command_period(scenario, period), listeners, stop_when=lambda: core.phase == "done",
-                            on_started=lambda server, emu: sup.start())
+                            on_started=lambda server, emu: sup.start(), handle_signals=True)
     finally:
         sup.close()
+    sup.ended_by(out.server_summary)
     return _summary(run, "emulated", scenario, core, task, sup, out.server_summary,
                     {"transfer": {"actuator": transfer.actuator, "pre_delay_s": transfer.pre_delay_s,
                                   "post_delay_s": transfer.post_delay_s},
@@ -197,6 +206,7 @@ async def run_rsi_site(scenario: Scenario, cfg: ServeConfig, eth, robot: str, rs
         if runner is not None:
             runner.close()
         await sensor.stop()
+    sup.ended_by(server_summary)
     return _summary(run, "rsi", scenario, core, task, sup, server_summary, {"sensor": sensor.summary()})
 
 

@@ -255,3 +255,19 @@ def test_the_monitor_shows_a_site_run(tmp_path):
     measured = [zm - z0 for zm, ph in zip(cols["zm"], cols["phase"]) if ph == 1 and zm is not None]
     forces = [f for f, ph in zip(cols["f"], cols["phase"]) if ph == 1 and f is not None]
     assert max(measured) == pytest.approx(0.003, abs=5e-5) and max(forces) == pytest.approx(60.0, abs=1.5)
+
+
+def test_an_interrupt_ends_the_run_with_its_summary(tmp_path):
+    """SIGINT (an operator's Ctrl-C) mid-session: the robot held, the JSON written, exit code 1."""
+    import signal
+
+    site = Site(tmp_path, *SPRING, *FAST)
+    sock = generic_session(site)
+    sock.sendall(trial(0.001))
+    sock.sendall(message(10))
+    recv_exactly(sock, 8 * N)
+    site.proc.send_signal(signal.SIGINT)
+    code, summary = site.finish()
+    sock.close()
+    assert code == 1 and "interrupted by the operator" in summary["fault"]
+    assert summary["site"]["phase"] == "done" and summary["site"]["trials"] == 1
