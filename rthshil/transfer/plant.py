@@ -159,6 +159,7 @@ class CartesianMotion:
         self.reset()
 
     def reset(self) -> None:
+        self.turned = False  # a turn (A, B, C) was asked since the reset
         if self.arm is not None:
             self.arm.reset(0.0)
         else:
@@ -168,7 +169,10 @@ class CartesianMotion:
     def step(self, dt: float, reference: Sequence[float]) -> None:
         if self.arm is not None:
             a, b, c = reference[3], reference[4], reference[5]
-            turn = abc_rotation(a, b, c) if (a or b or c) else None  # None: the start's orientation, held
+            turn = None  # the start's orientation, held
+            if a or b or c:
+                turn = abc_rotation(a, b, c)
+                self.turned = True
             self.arm.step_offset(dt, reference[0], reference[1], reference[2], turn)
         else:
             for a, o in zip(self.axes_models, reference):
@@ -179,6 +183,8 @@ class CartesianMotion:
         if self.arm is not None:
             arm = self.arm
             d = arm.flange - arm.pose_start.translation
+            if not self.turned:  # never asked to turn: the orientation held (as the 1 kHz step costs less)
+                return float(d[0]), float(d[1]), float(d[2]), 0.0, 0.0, 0.0
             turn = arm.flange_rotation @ arm.pose_start.rotation.T
             a, b, c = (math.radians(v) for v in kuka_abc_deg(turn))
             return float(d[0]), float(d[1]), float(d[2]), a, b, c
