@@ -26,14 +26,18 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from rthshil.base.stats import Histogram
 from rthshil.model.period import DEFAULT_PERIOD, CommandPeriod
+from rthshil.model.rotations import abc_rotation, kuka_abc_deg
 from rthshil.model.scenario import Scenario
 from rthshil.model.settings import ControllerImperfections
+from rthshil.model.toolframe import ToolFrame
 from rthshil.protocol.codec import Rejected, RobEncoder, SenDecoder
 from rthshil.protocol.cycle import check_cycle_ms
 from rthshil.protocol.ethernet import EthernetConfig
-from rthshil.transfer.plant import CartesianMotion, JointMotion, abc_rotation, kuka_abc_deg
+from rthshil.transfer.plant import CartesianMotion, JointMotion
 
 from .cell import Cell
 from .controller import AxisCorr, AxisCorrMon, PosCorr, PosCorrMon, RsiController, RsiStopped
@@ -73,6 +77,7 @@ class EmulatorSettings:
     stall_every_s: float = 1.0
     # the KR C4's own imperfections (varying processing delay, clock drift, start-pose error)
     controller: ControllerImperfections = field(default_factory=ControllerImperfections)
+    tool: ToolFrame | None = None  # a tool between sensor and specimen: its weight on the sensor as the flange turns
 
 
 class Emulator(asyncio.DatagramProtocol):
@@ -306,6 +311,18 @@ class Emulator(asyncio.DatagramProtocol):
                 "pre_delay_ms": self.settings.pre_delay_s * 1e3, "post_delay_ms": self.settings.post_delay_s * 1e3,
                 "message": self.controller.message}
 
-    def wrench(self) -> tuple[float, float, float, float, float, float]:
-        """The specimen's force on the sensor now (Fz: positive pulling the flange down)."""
-        return (0.0, 0.0, self.cell.force_at(time.monotonic() - self.t_mono0), 0.0, 0.0, 0.0)
+    def wrench(self) -> tuple[float, ...]:
+        """The specimen's force on the sensor now (Fz: positive pulling the flange down). With a
+        ``tool`` (or once the flange has turned) in the sensor's own axes: the specimen's pull,
+        vertical in the base, turned with the flange, plus the tool's weight."""
+        f = self.cell.force_at(time.monotonic() - self.t_mono0)
+        tool = self.settings.tool
+        if tool is None and not self.robot.turned:
+            return (0.0, 0.0, f, 0.0, 0.0, 0.0)
+        frame = tool if tool is not None else ToolFrame()
+        r_ts = frame.rotation
+        r_bs = self.robot.orientation() @ r_ts  # base <- tool <- sensor
+        f_t = r_ts @ (r_bs.T @ np.array([0.0, 0.0, -f]))  # the pull at the tool's origin, in the tool's axes
+        m_t = np.cross(-np.asarray(frame.sensor_offset_m, dtype=float), f_t)  # about the sensor's origin
+        w = np.concatenate([r_ts.T @ f_t, r_ts.T @ m_t]) + frame.weight_wrench(r_bs)
+        return tuple(float(x) for x in w)

@@ -18,8 +18,32 @@ from __future__ import annotations
 import math
 
 from ..base.stats import Histogram
+from ..model.rotations import abc_rotation
 from .forcesource import ForceSource
 from .settings import ForceChannel
+
+
+class SensorTurn:
+    """The sensor's orientation in the base, from the robot's reported pose (RIst A, B, C, deg) and
+    the sensor's mounting in the tool frame; the first one seen is the tare's (the sensor is tared
+    at the start pose, before RSI starts). Only kept for a channel with a ``tool``."""
+
+    def __init__(self, channel: ForceChannel):
+        self.tool = channel.tool
+        self.now: tuple | None = None
+        self._last_abc: tuple[float, ...] | None = None
+        self._tare = None
+
+    def update(self, pose: tuple[float, ...] | None) -> None:
+        if self.tool is None or pose is None:
+            return
+        abc = pose[3:6]
+        if abc != self._last_abc:
+            self._last_abc = abc
+            r = abc_rotation(*(math.radians(v) for v in abc)) @ self.tool.rotation  # base <- tool <- sensor
+            if self._tare is None:
+                self._tare = r
+            self.now = (r, self._tare)
 
 
 class ForceSteps:
@@ -34,6 +58,7 @@ class ForceSteps:
         self.last_force = start_force_n
         self.spoiled: str | None = None  # set when a sample was older than fault_after_s
         self.age = Histogram(100_000)  # age (us) of the force sample each step used (last bin: >= 100 ms)
+        self.turn = SensorTurn(channel)  # the task updates it from each datagram's RIst
         self._forces: list[float] = []
 
     def ready(self, t_arrival: float) -> bool:
@@ -59,6 +84,6 @@ class ForceSteps:
                 if age > fc.fault_after_s and self.spoiled is None:
                     self.spoiled = f"force sensor: no valid force for {age * 1e3:.0f} ms"
             if s is not None:
-                self.last_force = fc.sign * s.wrench[fc.component] + fc.offset_n
+                self.last_force = fc.force(s.wrench, self.turn.now)
             forces.append(self.last_force)
         return forces, invalid

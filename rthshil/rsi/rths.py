@@ -180,6 +180,7 @@ class RthsTask:
             if fault is not None:
                 self.fault = fault
                 return ZERO
+        self.forces.turn.update(pose)  # a channel with a tool: the sensor's orientation, from RIst A, B, C
         forces: Sequence[float] = ()
         if driver.wants_forces:
             forces, invalid = self.forces.samples(cycles, t_arrival)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ..base.config import ConfigError, from_mapping, load_toml
 from ..model.period import CommandPeriod
+from ..model.toolframe import ToolFrame
 from ..protocol.cycle import DEFAULT_CYCLE_MS, check_cycle_ms, rsi_period
 from .forcesource import VENDORS, SensorSpec
 
@@ -68,7 +69,9 @@ class ForceChannel:
     """How the sensor's wrench becomes the interface force F' (N, positive pulling down).
 
     ``F' = sign * wrench[component] + offset_n``. Tare the sensor with the specimen hanging
-    free and set ``offset_n`` to its weight (m_exp g), or tare with nothing attached.
+    free and set ``offset_n`` to its weight (m_exp g), or tare with nothing attached. With a
+    ``tool`` the wrench is first moved to the tool frame and the change of the tool's own weight
+    since the tare removed, as the flange (its RIst A, B, C) turns.
 
     Each 1 kHz step takes the newest valid sample at or before its instant. One older than
     ``stale_after_s`` is counted as stale (the last force is held). When the newest valid force
@@ -84,6 +87,17 @@ class ForceChannel:
     stale_after_s: float = 0.0025
     fault_after_s: float = 0.05
     max_repeats: int = 3
+    # the sensor-to-tool transform and the tool's weight ([sensor.force.tool]): the wrench is moved
+    # to the tool frame and the tool's weight removed as the flange turns before the component is
+    # taken (rthshil.model.toolframe); unset: the sensor's own axes, nothing removed
+    tool: ToolFrame | None = None
+
+    def force(self, wrench, turn: tuple | None = None) -> float:
+        """F' (N) of a sensor wrench. ``turn``: (the sensor's orientation in the base now, at the
+        tare), needed with a ``tool``."""
+        if self.tool is None or turn is None:
+            return self.sign * wrench[self.component] + self.offset_n
+        return self.sign * float(self.tool.interface_wrench(wrench, turn[0], turn[1])[self.component]) + self.offset_n
 
     def __post_init__(self) -> None:
         if self.component not in range(6):

@@ -26,6 +26,7 @@ import numpy as np
 from ..control.site import SiteCore
 from ..control.trials import TrialResult
 from ..protocol.codec import RobMessage
+from .forces import SensorTurn
 from .forcesource import ForceSource, sensor_status
 from .settings import ForceChannel
 from .tasks import NAN, NO_ROW, Progress
@@ -52,6 +53,7 @@ class SiteTask:
         self.rejected_measurements = 0
         self._home_mm: float | None = None
         self._row: tuple[float, ...] = NO_ROW
+        self.turn = SensorTurn(force)  # with a tool on the channel: the sensor's orientation
 
     @property
     def finished(self) -> bool:
@@ -62,7 +64,7 @@ class SiteTask:
         s = self.sensor.valid_sample_at(t)
         if s is None or t - s.t > self.force.stale_after_s:
             return math.nan
-        return self.force.sign * s.wrench[self.force.component] + self.force.offset_n
+        return self.force.force(s.wrench, self.turn.now)
 
     def axis_force_now(self, t: float) -> np.ndarray:
         """The axis force (N) less the start's, NaN if stale: what a real-time reading sends."""
@@ -76,6 +78,7 @@ class SiteTask:
         if pose is None:
             self._fail("the robot sends no RIst: the site needs the actual pose")
             return self._correction(core.ramp.command)
+        self.turn.update(pose)
         if self._home_mm is None:
             self._home_mm = pose[2]
         measured = np.array([(pose[2] - self._home_mm) * 1e-3])

@@ -28,6 +28,7 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
+from ..model.rotations import abc_rotation, kuka_abc_deg
 from ..model.settings import ControllerImperfections
 from ..model.specimen import SpecimenModel
 from .delays import TransportDelay
@@ -106,26 +107,6 @@ class VerticalMotion:
         return self.actuator.limit_violations
 
 
-def abc_rotation(a: float, b: float, c: float) -> np.ndarray:
-    """The rotation of KUKA angles A, B, C (rad): about Z by A, then Y by B, then X by C (Z-Y-X)."""
-    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-    return np.array([[ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
-                     [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
-                     [-sb, cb * sc, cb * cc]])
-
-
-def kuka_abc_deg(rotation: np.ndarray) -> tuple[float, float, float]:
-    """KUKA A, B, C (deg): Z-Y-X Euler angles of a rotation matrix."""
-    r = rotation
-    b = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-    if abs(math.cos(b)) > 1e-9:
-        a = math.atan2(r[1, 0], r[0, 0])
-        c = math.atan2(r[2, 1], r[2, 2])
-    else:  # gimbal lock: put everything in A
-        a, c = math.atan2(-r[0, 1], r[1, 1]), 0.0
-    return math.degrees(a), math.degrees(b), math.degrees(c)
-
-
 class CartesianMotion:
     """A flange moved by a Cartesian offset from its start pose; the interface hangs from it.
 
@@ -199,6 +180,13 @@ class CartesianMotion:
     @property
     def interface_velocity(self) -> float:
         return self.arm.velocity if self.arm is not None else self.axes_models[2].velocity
+
+    def orientation(self) -> np.ndarray:
+        """The flange's actual orientation in the base (3 x 3)."""
+        if self.arm is not None:
+            return self.arm.flange_rotation
+        a, b, c = (m.position for m in self.axes_models[3:6])
+        return abc_rotation(a, b, c) @ self.r_start
 
     def joints_deg(self) -> tuple[float, ...]:
         if self.arm is not None:

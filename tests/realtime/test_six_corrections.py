@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from rsi_emulator.emulator import Emulator, EmulatorSettings
+from rthshil.model.rotations import abc_rotation, kuka_abc_deg
 from rthshil.protocol.ethernet import default_config_path, load_ethernet_config
 from rthshil.rsi.runner import ServerRunner
 from rthshil.rsi.server import RsiServer
 from rthshil.rsi.tasks import TrialFreeTask
-from rthshil.transfer.plant import abc_rotation, kuka_abc_deg
 
 ETH = load_ethernet_config(default_config_path("cartesian"))
 TURN_DEG = (2.0, -1.5, 1.0)
