@@ -71,10 +71,13 @@ def reference_solution(
     if scenario.numerical.opensees is not None:
         raise ValueError("no reference for an OpenSees substructure: the monolithic solution needs its "
                          "equations, which the OpenSees model holds")
+    matrices = scenario.numerical.matrices is not None or scenario.numerical.matrices_files is not None
     if not scenario.specimen.has_contact:
-        raise ValueError(f"no reference for a '{scenario.specimen.model}' specimen: the reference solves the "
-                         "paper's contact specimen")
-    if scenario.numerical.matrices is not None or scenario.numerical.matrices_files is not None:
+        if matrices:
+            raise ValueError(f"no reference for a '{scenario.specimen.model}' specimen on an n-DOF numerical "
+                             "substructure: the structural specimens' reference is for the 1-DOF one")
+        return structural_reference(scenario)
+    if matrices:
         return _reference_matrix(scenario, method, rtol, atol)
     num, sp = scenario.numerical, scenario.specimen
     g = scenario.g
@@ -160,6 +163,67 @@ def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float)
     z, zd, y, yd = states[iz], states[iv], states[n2], states[n2 + 1]
     force = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
     return ReferenceSolution(t, z, zd, y, force)
+
+
+def structural_reference(scenario: Scenario, substeps: int = 16) -> ReferenceSolution:
+    """The 1-DOF numerical substructure on a ``spring`` or ``bilinear`` specimen (which moves with
+    the interface: its mass adds to the numerical one), RK4 at ``substeps`` per integrator step.
+
+    The bilinear force is path-dependent, so no ODE solver steps over it: each RK4 stage takes the
+    force the specimen would have at the stage's displacement from its state at the start of the
+    sub-step (the specimen's own return mapping, :class:`~rthshil.model.specimen.BilinearSpecimen`),
+    and the state is committed at the sub-step's end. Sixteen sub-steps of a 1 ms step agree with
+    thirty-two to about 1e-10 m on kist-table1 (tests/model/test_specimens.py)."""
+    from .specimen import BilinearSpecimen, SpringSpecimen, make_specimen
+
+    sp = make_specimen(scenario)
+    assert isinstance(sp, SpringSpecimen)
+    num, g = scenario.numerical, scenario.g
+    base = base_motion(scenario)
+    zex0, half_a = base.zex0, 0.5 * scenario.excitation.amplitude_m
+    w = 2.0 * math.pi * scenario.excitation.frequency_hz
+    k_n, d_n, m_n, rest = num.stiffness_n_per_m, num.damping_n_s_per_m, num.mass_kg, num.rest_length_m
+    m_s, c_s, weight = sp.m, sp.c, sp.weight
+    m_tot = m_n + m_s
+    z0 = scenario.z0
+    bilinear = isinstance(sp, BilinearSpecimen)
+    k_s = sp.k
+
+    def restoring(r: float, u: float, u1: float) -> float:  # the specimen's force at u1 from state (r, u)
+        if not bilinear:
+            return k_s * u1
+        trial = r + k_s * (u1 - u)
+        hard, reach = sp.b * k_s * u1, (1.0 - sp.b) * sp.fy
+        return min(max(trial, hard - reach), hard + reach)
+
+    def acc(t: float, z: float, v: float, r: float, u: float) -> float:
+        zex, zexd = zex0 - half_a * (1.0 - math.cos(w * t)), -half_a * w * math.sin(w * t)
+        return (k_n * (zex - z - rest) + d_n * (zexd - v) - m_n * g - restoring(r, u, z - z0) - c_s * v
+                - weight) / m_tot
+
+    dt = scenario.solver.dt_s
+    n = scenario.trial_steps + 1
+    h = dt / substeps
+    z, v, r, u = z0, 0.0, 0.0, 0.0
+    out_z, out_v, out_f = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        t0 = i * dt
+        a = acc(t0, z, v, r, u)
+        out_z[i], out_v[i] = z, v
+        out_f[i] = restoring(r, u, z - z0) + c_s * v + m_s * a + weight
+        if i == n - 1:
+            break
+        for j in range(substeps):
+            t = t0 + j * h
+            k1v, k1a = v, acc(t, z, v, r, u)
+            k2v, k2a = v + 0.5 * h * k1a, acc(t + 0.5 * h, z + 0.5 * h * k1v, v + 0.5 * h * k1a, r, u)
+            k3v, k3a = v + 0.5 * h * k2a, acc(t + 0.5 * h, z + 0.5 * h * k2v, v + 0.5 * h * k2a, r, u)
+            k4v, k4a = v + h * k3a, acc(t + h, z + h * k3v, v + h * k3a, r, u)
+            z1 = z + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            v = v + h / 6.0 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+            r, u, z = restoring(r, u, z1 - z0), z1 - z0, z1
+    t_out = np.arange(n) * dt
+    return ReferenceSolution(t_out, out_z, out_v, np.full(n, np.nan), out_f)
 
 
 def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol: float, atol: float, jac=None):

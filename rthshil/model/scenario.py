@@ -286,9 +286,10 @@ class Scenario:
     @property
     def has_reference(self) -> bool:
         """A monolithic reference solution exists (:mod:`rthshil.model.reference`): not for an
-        OpenSees substructure (its equations are the model's) nor for a structural specimen
-        (``spring``, ``bilinear``: a site's client holds the structure they are judged in)."""
-        return self.numerical.opensees is None and self.specimen.has_contact
+        OpenSees substructure (its equations are the model's), nor for a structural specimen
+        (``spring``, ``bilinear``) on an n-DOF numerical substructure (only on the 1-DOF one)."""
+        n_dof = self.numerical.matrices is not None or self.numerical.matrices_files is not None
+        return self.numerical.opensees is None and (self.specimen.has_contact or not n_dof)
 
     @property
     def static_interface_force_n(self) -> float:

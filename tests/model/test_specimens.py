@@ -52,12 +52,19 @@ def test_a_specimen_setting_that_makes_no_sense_is_refused(table1, fields, why):
         apply_overrides(table1, fields)
 
 
-def test_a_structural_specimen_has_no_reference_and_no_touch_off(table1):
+def test_a_structural_specimen_has_a_reference_on_the_1_dof_substructure_and_no_touch_off(table1, tmp_path):
     from rthshil.control.hybrid import HybridLoop
     from rthshil.control.trials import TrialDriver
+    from rthshil.model.matrix_files import write_model
+    from rthshil.model.shear_building import shear_building
 
     sc = spring(table1)
-    assert not sc.has_reference and table1.has_reference
+    assert sc.has_reference and table1.has_reference
+    from rthshil.model.scenario import load_scenario
+
+    on_frame = apply_overrides(load_scenario(write_model(shear_building(3), tmp_path, "b3")),
+                               {"specimen.model": "spring"})
+    assert not on_frame.has_reference
     with pytest.raises(ConfigError, match="touch-off"):
         TrialDriver(HybridLoop(sc), 1, touch_off=True)
 
@@ -87,3 +94,34 @@ def test_the_bilinear_specimen_is_opensees_steel01(table1):
     ops.wipe()
     assert max(abs(np.array(theirs))) > 1.2 * fy  # it yielded and hardened
     np.testing.assert_allclose(ours, theirs, atol=1e-9 * fy)
+
+
+def test_the_structural_reference_is_the_linear_ode_for_a_spring_and_converges_for_the_bilinear(table1):
+    """The reference of a spring specimen (RK4 sub-steps through the specimen's own force law)
+    against SciPy's Radau on the same linear equation of motion, written out here; the bilinear
+    one against itself at twice the sub-steps."""
+    from scipy.integrate import solve_ivp
+
+    from rthshil.model.reference import reference_solution, structural_reference
+    from rthshil.model.substructure import base_motion
+
+    sc = spring(table1, stiffness_n_per_m=2e4, damping_n_s_per_m=30.0, mass_kg=0.5)
+    ref = reference_solution(sc)
+    num, s, g = sc.numerical, sc.specimen, sc.g
+    zex0, half_a = base_motion(sc).zex0, 0.5 * sc.excitation.amplitude_m
+    w = 2 * math.pi * sc.excitation.frequency_hz
+
+    def rhs(t, y):
+        z, v = y
+        zex, zexd = zex0 - half_a * (1 - math.cos(w * t)), -half_a * w * math.sin(w * t)
+        f_num = num.stiffness_n_per_m * (zex - z - num.rest_length_m) + num.damping_n_s_per_m * (zexd - v)
+        a = (f_num - num.mass_kg * g - s.stiffness_n_per_m * (z - sc.z0) - s.damping_n_s_per_m * v
+             - s.mass_kg * g) / (num.mass_kg + s.mass_kg)
+        return [v, a]
+
+    sol = solve_ivp(rhs, (0, ref.t[-1]), [sc.z0, 0.0], method="Radau", t_eval=ref.t, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(ref.z, sol.y[0], atol=1e-9)
+    assert ref.summary()["contact_start_s"] != ref.summary()["contact_start_s"]  # NaN: no contact
+    bl = apply_overrides(table1, {"specimen.model": "bilinear", "specimen.yield_force_n": 2.0})
+    a, b = structural_reference(bl, 16), structural_reference(bl, 32)
+    assert np.max(np.abs(a.z - b.z)) < 1e-10 and np.max(np.abs(a.force)) > 2.0 * 1.0  # it yields and holds
