@@ -84,6 +84,7 @@ class Emulator(asyncio.DatagramProtocol):
     def __init__(self, config: EthernetConfig, settings: EmulatorSettings, scenario: Scenario | None = None,
                  status_stream=sys.stderr):  # None: no status lines
         s = settings
+        self._tool = s.tool if s.tool is not None else ToolFrame()  # what hangs on the simulated sensor
         check_cycle_ms(s.period.cycle_ms, "cycle_ms")
         for name in ("loss", "duplicate", "reorder"):
             if not 0.0 <= getattr(s, name) < 1.0:
@@ -316,10 +317,9 @@ class Emulator(asyncio.DatagramProtocol):
         ``tool`` (or once the flange has turned) in the sensor's own axes: the specimen's pull,
         vertical in the base, turned with the flange, plus the tool's weight."""
         f = self.cell.force_at(time.monotonic() - self.t_mono0)
-        tool = self.settings.tool
-        if tool is None and not self.robot.turned:
+        if self.settings.tool is None and not self.robot.turned:
             return (0.0, 0.0, f, 0.0, 0.0, 0.0)
-        frame = tool if tool is not None else ToolFrame()
+        frame = self._tool
         r_ts = frame.rotation
         r_bs = self.robot.orientation() @ r_ts  # base <- tool <- sensor
         f_t = r_ts @ (r_bs.T @ np.array([0.0, 0.0, -f]))  # the pull at the tool's origin, in the tool's axes

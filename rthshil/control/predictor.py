@@ -107,11 +107,15 @@ class PredictorCorrector:
         sent = self._sent
         if self._command_time >= t_client:  # sent already: when, from the commands' history
             w = sent[-1][0]
-            for (w0, c0), (w1, c1) in zip(reversed(list(sent)[:-1]), reversed(sent)):
-                if c0 < t_client <= c1:
-                    w = w0 + (w1 - w0) * (t_client - c0) / (c1 - c0)
-                    break
-                w = w0
+            later: tuple[float, float] | None = None
+            for w0, c0 in reversed(sent):  # newest first: the crossing is a cycle or two back
+                if later is not None:
+                    w1, c1 = later
+                    if c0 < t_client <= c1:
+                        w = w0 + (w1 - w0) * (t_client - c0) / (c1 - c0)
+                        break
+                    w = w0
+                later = (w0, c0)
             return max(now_wall, w + self.lead_s)
         return now_wall + (t_client - self._command_time) + self.lead_s
 

@@ -156,8 +156,13 @@ class CartesianMotion:
                 self.turned = True
             self.arm.step_offset(dt, reference[0], reference[1], reference[2], turn)
         else:
-            for a, o in zip(self.axes_models, reference):
-                a.step(dt, o)
+            models = self.axes_models
+            for i in range(3):
+                models[i].step(dt, reference[i])
+            if self.turned or reference[3] or reference[4] or reference[5]:  # the angles' models once asked
+                self.turned = True
+                for i in range(3, 6):
+                    models[i].step(dt, reference[i])
 
     def positions(self) -> tuple[float, ...]:
         """Actual flange offset from the start pose: translation (m), turn A, B, C (rad)."""
