@@ -128,6 +128,11 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 def controlled_scenario(args: argparse.Namespace) -> Scenario:
     """:func:`scenario_from_args` and the controller options of :func:`add_controller_args`."""
+    return _with(load_scenario(args.scenario), controller_overrides(args))
+
+
+def controller_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """``--set`` and the controller options of :func:`add_controller_args` as dotted overrides."""
     overrides = parse_assignments(args.set)
     if args.learning_options:
         if args.lp is not None:
@@ -152,7 +157,7 @@ def controlled_scenario(args: argparse.Namespace) -> Scenario:
         overrides["compensator.kind"] = args.compensator
     if args.compensator_delay_ms is not None:
         overrides["compensator.delay_s"] = args.compensator_delay_ms * 1e-3
-    return _with(load_scenario(args.scenario), overrides)
+    return overrides
 
 
 def _with(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:

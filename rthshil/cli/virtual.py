@@ -44,6 +44,9 @@ def add_parser(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no per-trial progress lines")
     p.add_argument("--record", type=output_file, help="write every trial per cycle, in the server's record format (CSV)")
     add_touch_off_arg(p)
+    p.add_argument("--ilc-coupling", choices=("decentralised", "mimo"),
+                   help="a multi-axis scenario's ILC: Eq. 1 per axis, or through the identified coupling "
+                        "between the axes (default: the scenario's ilc_coupling)")
     p.set_defaults(func=run)
 
 
@@ -60,6 +63,14 @@ def sweep_entries(text: str) -> list[tuple[float, float | None]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..model.multiscenario import is_multi_axis
+
+    if is_multi_axis(args.scenario):
+        from .multiaxis import run_multi_axis_virtual
+
+        return run_multi_axis_virtual(args)
+    if args.ilc_coupling:
+        raise ConfigError("--ilc-coupling is for a multi-axis scenario (kist-table1-3d, or a file that names its axes)")
     from ..control.trials import print_progress
     from ..model.scenario import at_command_period
     from ..studies.virtual import TouchOffRefused, run_virtual, virtual_runs, virtual_summary

@@ -171,16 +171,20 @@ class RecordWriter:
     the end (:meth:`stop`), so a killed server leaves a readable file up to its last second.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, columns: tuple[str, ...] | list[str] = COLUMNS,
+                 formats: list[str] | None = None):
+        """``columns`` and their ``formats``: the one-axis record's unless given (a multi-axis
+        record's, :func:`rthshil.control.multirecord.columns`)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._formats = FORMATS if formats is None else formats
         self._fh = self.path.open("w", buffering=1 << 16)
-        self._fh.write(",".join(COLUMNS) + "\n")
+        self._fh.write(",".join(columns) + "\n")
         self.sync()
 
     def write(self, rows: np.ndarray) -> None:
         if len(rows):
-            np.savetxt(self._fh, rows, delimiter=",", fmt=FORMATS)
+            np.savetxt(self._fh, rows, delimiter=",", fmt=self._formats)
 
     def sync(self) -> None:
         if not self._fh.closed:

@@ -21,22 +21,24 @@ from .toolframe import AXIS_COMPONENT
 Matrix = tuple[tuple[float, ...], ...]
 
 
-def _checked(name: str, m: Matrix, n: int, definite: bool) -> np.ndarray:
+def checked_matrix(name: str, m: Matrix, n: int, definite: bool) -> np.ndarray:
+    """``m`` as an n x n array, or a :class:`ConfigError` naming ``name`` (a full key): not square,
+    not finite, not symmetric, not positive (semi-)definite."""
     a = np.asarray(m, dtype=float)
     if a.shape != (n, n):
-        raise ConfigError(f"'specimen.{name}' must be {n} x {n} (one row and column per axis), got {a.shape}")
+        raise ConfigError(f"'{name}' must be {n} x {n} (one row and column per axis), got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ConfigError(f"'specimen.{name}' has a value that is not finite")
+        raise ConfigError(f"'{name}' has a value that is not finite")
     scale = max(float(np.max(np.abs(a))), 1e-300)
     if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12 * scale):
         i, j = np.unravel_index(int(np.argmax(np.abs(a - a.T))), a.shape)
-        raise ConfigError(f"'specimen.{name}' is not symmetric: [{i}][{j}] = {a[i, j]:g}, [{j}][{i}] = {a[j, i]:g}")
+        raise ConfigError(f"'{name}' is not symmetric: [{i}][{j}] = {a[i, j]:g}, [{j}][{i}] = {a[j, i]:g}")
     eig = np.linalg.eigvalsh(a)
     if definite and eig.min() <= 1e-12 * scale:
-        raise ConfigError(f"'specimen.{name}' is singular or not positive definite (smallest eigenvalue "
+        raise ConfigError(f"'{name}' is singular or not positive definite (smallest eigenvalue "
                           f"{eig.min():.3g}): the specimen would have a mechanism")
     if not definite and eig.min() < -1e-9 * scale:
-        raise ConfigError(f"'specimen.{name}' is not positive semi-definite (eigenvalue {eig.min():.3g})")
+        raise ConfigError(f"'{name}' is not positive semi-definite (eigenvalue {eig.min():.3g})")
     return a
 
 
@@ -51,11 +53,11 @@ class CoupledSpecimenSettings:
         if not self.axes or len(set(self.axes)) != len(self.axes) or any(a not in AXIS_COMPONENT for a in self.axes):
             raise ConfigError(f"'specimen.axes' must be distinct axes of x, y, z, a, b, c, got {list(self.axes)!r}")
         n = len(self.axes)
-        _checked("stiffness", self.stiffness, n, True)
+        checked_matrix("specimen.stiffness", self.stiffness, n, True)
         if self.damping is not None:
-            _checked("damping", self.damping, n, False)
+            checked_matrix("specimen.damping", self.damping, n, False)
         if self.mass is not None:
-            _checked("mass", self.mass, n, False)
+            checked_matrix("specimen.mass", self.mass, n, False)
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = len(self.axes)

@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import json
 import tomllib
-from typing import Any
+from typing import Any, TypeVar
 
 from ..base.config import ConfigError, from_mapping, to_mapping
+from .multiscenario import MultiAxisScenario
 from .scenario import Scenario
+
+S = TypeVar("S", Scenario, MultiAxisScenario)
 
 
 def parse_value(text: str) -> Any:
@@ -33,8 +36,9 @@ def parse_assignments(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
-def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
-    """Set dotted keys (``ilc.lp``) and rebuild, so every value is checked as in a file."""
+def apply_overrides(scenario: S, overrides: dict[str, Any]) -> S:
+    """Set dotted keys (``ilc.lp``) and rebuild, so every value is checked as in a file (a
+    one-axis or a multi-axis scenario)."""
     data = to_mapping(scenario)
     for key, value in overrides.items():
         node = data
@@ -44,7 +48,7 @@ def apply_overrides(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
             if not isinstance(node, dict):
                 raise ConfigError(f"'{key}': '{part}' is not a table")
         node[parts[-1]] = value
-    return from_mapping(Scenario, data)
+    return from_mapping(type(scenario), data)
 
 
 def dump_toml(data: dict[str, Any], prefix: str = "") -> str:

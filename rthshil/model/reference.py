@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .multiscenario import MultiAxisScenario
 from .scenario import Scenario
 from .substructure import base_motion, numerical_substructure
 
@@ -101,7 +102,7 @@ def reference_solution(
         return np.array([zd, zdd, yd, ydd])
 
     s0 = np.array([scenario.z0, 0.0, scenario.y0, 0.0])
-    t, states = _integrate_piecewise(rhs, s0, scenario, 2, method, rtol, atol)
+    t, states = integrate_piecewise(rhs, s0, scenario, 2, method, rtol, atol)
     z, zd, y, yd = states
     force = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
     return ReferenceSolution(t, z, zd, y, force)
@@ -159,7 +160,7 @@ def _reference_matrix(scenario: Scenario, method: str, rtol: float, atol: float)
     # 0.87 s, Radau 2.4 s vs 7.1 s); with a dense A each rhs is a dense product, and the matrix
     # saves the solver n + 1 of them at every refactorisation.
     use_jac = not sparse.issparse(a)
-    t, states = _integrate_piecewise(rhs, s0, scenario, n2, method, rtol, atol, jac=jac if use_jac else None)
+    t, states = integrate_piecewise(rhs, s0, scenario, n2, method, rtol, atol, jac=jac if use_jac else None)
     z, zd, y, yd = states[iz], states[iv], states[n2], states[n2 + 1]
     force = sp.stiffness_n_per_m * (z - y - sp.rest_length_m) + sp.damping_n_s_per_m * (zd - yd)
     return ReferenceSolution(t, z, zd, y, force)
@@ -226,8 +227,10 @@ def structural_reference(scenario: Scenario, substeps: int = 16) -> ReferenceSol
     return ReferenceSolution(t_out, out_z, out_v, np.full(n, np.nan), out_f)
 
 
-def _integrate_piecewise(rhs, s0, scenario: Scenario, iy: int, method: str, rtol: float, atol: float, jac=None):
-    """solve_ivp from contact event to contact event; dense output sampled at dt."""
+def integrate_piecewise(rhs, s0, scenario: Scenario | MultiAxisScenario, iy: int, method: str, rtol: float,
+                        atol: float, jac=None):
+    """solve_ivp from contact event to contact event (``iy``: the state of the specimen mass'
+    height); dense output sampled at every solver step of the trial."""
     from scipy.integrate import solve_ivp
 
     # the trial's whole length (a whole number of command periods, see Scenario.trial_cycles)

@@ -48,7 +48,13 @@ class TransferSettings:
            default_actuator: str = "second-order") -> "TransferSettings":
         """The transfer system of the scenario's ``[transfer]``, with what a command line gives
         instead (``delay_s``: both sides; ``options``: a 1-D actuator's) and its defaults."""
-        spec = scenario.transfer
+        return cls.of_defaults(scenario.transfer, actuator, delay_s, motion_model, options, default_actuator)
+
+    @classmethod
+    def of_defaults(cls, spec: TransferDefaults, actuator: str | None = None, delay_s: float | None = None,
+                    motion_model: str | None = None, options: dict | None = None,
+                    default_actuator: str = "second-order") -> "TransferSettings":
+        """:meth:`of` from a ``[transfer]`` table itself (a multi-axis scenario's)."""
         name = actuator or spec.actuator or default_actuator
         if name not in ACTUATORS:
             raise ConfigError(f"transfer.actuator '{name}': not one of {', '.join(ACTUATORS)}")

@@ -1,0 +1,147 @@
+"""The MIMO option of the multi-axis ILC: Eq. 1 learning through the identified coupled loop.
+
+Decentralised, each axis learns from its own error (``dILC_i += Lp e_i``). Where the axes couple,
+a correction on one axis moves the others: through the specimen (a coupled stiffness) and the
+numerical substructure (a coupled receptance) the measured motion of one axis feeds the force and
+so the target of every axis. With the loop linearised at the trial's data,
+
+    e_{j+1} = e_j - P(f) (dILC_{j+1} - dILC_j),
+    P = G + (I - G) W H K G,   W = (I + H K G)^-1,
+
+``G(f) = diag(exp(-j 2 pi f tau_i))`` the transfer system of each axis (its round-trip delay
+``tau_i``, from command to measurement), ``K(f) = Ks + j w Cs - w^2 Ms`` the specimen's dynamic
+stiffness and ``H(f)`` the numerical substructure's receptance (its matrices). The MIMO option
+learns from ``L e = P^-1 e`` (evaluated per frequency, the trial zero-padded to twice its length)
+instead of ``e``; each axis' own ``Lp`` and ``Q`` then act as in Eq. 1:
+``dILC_{j+1} = Q (Lp P^-1 e_j + dILC_j)``. For one axis and no specimen stiffness, ``P^-1`` is a
+phase lead of ``tau``: the lead of the one-axis ILC (``ilc.lead_s``).
+
+Identified once, from the first trial it learns from (:meth:`MimoLearning.identify`): ``tau_i`` by
+the cross-correlation of command and measurement, ``Ks``, ``Cs`` and ``Ms`` by least squares of
+the measured force against the measured motion (each axis on its own when the axes moved too
+alike to tell their coupling apart) (the contact specimen's non-linearity is averaged
+into them). The NPC and the task-space P are left out of the model (``Lp`` < 1 gives the margin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.multinumerical import interface_receptance
+from ..model.multiscenario import MultiAxisScenario
+from .multirecord import MultiAxisRecord
+
+MAX_DELAY_S = 0.25
+MAX_CONDITION = 1e3
+
+
+@dataclass(frozen=True)
+class CoupledLoop:
+    """What the MIMO option identified: per-axis delays (s), the specimen's K and C."""
+
+    delay_s: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    mass: np.ndarray
+    coupled: bool  # the specimen's coupling was identifiable (else each axis on its own motion)
+
+    def summary(self) -> dict:
+        return {"delay_ms": (self.delay_s * 1e3).round(3).tolist(), "stiffness": self.stiffness.tolist(),
+                "damping": self.damping.tolist(), "mass": self.mass.tolist(), "specimen_coupling_identified":
+                self.coupled}
+
+
+def specimen_fit(x: np.ndarray, v: np.ndarray, a: np.ndarray, f: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """``f ~ Ks x + Cs v + Ms a`` by least squares (each (cycles, n)). When the axes moved too much
+    alike to tell their couplings apart (the regressors' condition number above
+    :data:`MAX_CONDITION`), each axis' force is fitted on its own motion alone (diagonal
+    matrices) and ``coupled`` is False."""
+    n = x.shape[1]
+    regressors = np.hstack([x, v, a])
+    scale = np.linalg.norm(regressors, axis=0)
+    scale[scale == 0] = 1.0
+    if np.linalg.cond(regressors / scale) < MAX_CONDITION:
+        coef, *_ = np.linalg.lstsq(regressors / scale, f, rcond=None)
+        coef = (coef / scale[:, None]).T  # (n, 3n)
+        mats = [coef[:, i * n:(i + 1) * n] for i in range(3)]
+        return (*(0.5 * (m + m.T) for m in mats), True)
+    ks, cs, ms = (np.zeros((n, n)) for _ in range(3))
+    for j in range(n):
+        r = np.column_stack([x[:, j], v[:, j], a[:, j]])
+        sc = np.linalg.norm(r, axis=0)
+        sc[sc == 0] = 1.0
+        coef, *_ = np.linalg.lstsq(r / sc, f[:, j], rcond=None)
+        ks[j, j], cs[j, j], ms[j, j] = coef / sc
+    return ks, cs, ms, False
+
+
+def round_trip_delay(command: np.ndarray, measured: np.ndarray, period_s: float) -> float:
+    """The lag (s) at which ``measured`` best matches ``command`` (both from their start; a
+    parabola through the correlation's peak for a fraction of a sample)."""
+    u, y = command - command[0], measured - measured[0]
+    max_lag = min(len(u) - 2, int(MAX_DELAY_S / period_s))
+    if max_lag < 1 or not np.any(u) or not np.any(y):
+        return 0.0
+    c = np.array([np.dot(u[: len(u) - m], y[m:]) for m in range(max_lag + 1)])
+    m = int(np.argmax(c))
+    frac = 0.0
+    if 0 < m < max_lag:
+        den = c[m - 1] - 2 * c[m] + c[m + 1]
+        frac = 0.5 * (c[m - 1] - c[m + 1]) / den if den != 0 else 0.0
+    return (m + frac) * period_s
+
+
+class MimoLearning:
+    def __init__(self, scenario: MultiAxisScenario, cycles: int):
+        self.scenario = scenario
+        self.cycles = cycles
+        self.period_s = scenario.solver.command_period_s
+        self.loop: CoupledLoop | None = None
+        self._inverse: np.ndarray | None = None
+
+    def identify(self, rec: MultiAxisRecord) -> CoupledLoop:
+        c, n, T = rec.cycles_done, len(rec.axes), self.period_s
+        u, y = rec.z_command[:c], rec.z_meas[:c]
+        delay = np.array([round_trip_delay(u[:, j], y[:, j], T) for j in range(n)])
+        moving = np.std(u, axis=0) > 0
+        if moving.any():
+            delay[~moving] = float(np.mean(delay[moving]))
+        idx = np.clip(np.arange(c) * rec.every, 0, max(rec.steps_done - 1, 0))
+        f = rec.force_meas[idx] - rec.force_start
+        x = y - rec.z0
+        v = np.gradient(x, T, axis=0)
+        a = np.gradient(v, T, axis=0)
+        ks, cs, ms, coupled = specimen_fit(x, v, a, f)
+        self.loop = CoupledLoop(delay, ks, cs, ms, coupled)
+        self._inverse = self._inverse_response(self.loop)
+        return self.loop
+
+    def _inverse_response(self, loop: CoupledLoop) -> np.ndarray:
+        """``P(f)^-1`` on the padded trial's frequencies: shape (len(f), n, n)."""
+        n_fft = 2 * self.cycles
+        f = np.fft.rfftfreq(n_fft, self.period_s)
+        n = len(loop.delay_s)
+        w = 2.0 * np.pi * f
+        g = np.zeros((len(f), n, n), dtype=complex)
+        g[:, range(n), range(n)] = np.exp(-1j * w[:, None] * loop.delay_s[None, :])
+        k = (loop.stiffness[None] + 1j * w[:, None, None] * loop.damping[None]
+             - (w * w)[:, None, None] * loop.mass[None])
+        h = interface_receptance(self.scenario, f)
+        eye = np.eye(n)[None]
+        hkg = h @ k @ g
+        p = g + (eye - g) @ np.linalg.solve(eye + hkg, hkg)
+        return np.linalg.inv(p)
+
+    def learning_error(self, rec: MultiAxisRecord) -> np.ndarray:
+        """``P^-1 e`` over the trial (cycles, n); identifies the loop from ``rec`` the first time."""
+        if self._inverse is None:
+            self.identify(rec)
+        assert self._inverse is not None
+        e = rec.e_track[: rec.cycles_done]
+        n_fft = 2 * self.cycles
+        spectrum = np.fft.rfft(e, n=n_fft, axis=0)
+        out = np.einsum("fij,fj->fi", self._inverse, spectrum)
+        return np.fft.irfft(out, n=n_fft, axis=0)[: rec.cycles_done]

@@ -1,0 +1,183 @@
+"""The multirate hybrid step over several interface axes (pure: no clock, no sockets).
+
+:class:`MultiAxisLoop` is :class:`~rthshil.control.hybrid.HybridLoop` with the interface in n of
+the flange's axes (a :class:`~rthshil.model.multiscenario.MultiAxisScenario`): the numerical
+substructure couples them (:class:`~rthshil.model.multinumerical.MultiNumericalSubstructure`),
+every axis has its own controllers, the same objects the one-axis loop runs:
+
+* the NPC (Eq. 2) per axis, each with its own passivity observer (its own power filters on that
+  axis' velocity and force), stepped at 1 kHz;
+* the ILC (Eq. 1) per axis, each with its own ``Lp`` and ``Q`` (``[axis.NAME]``); with
+  ``ilc_coupling = "mimo"`` the error it learns from is first taken through the inverse of the
+  identified coupled loop (:class:`~rthshil.control.mimo.MimoLearning`);
+* the task-space P and the delay compensator (``[compensator]``) per axis.
+
+Per cycle: ``zad_i = z_i + dILC_i + Kp (z_i - z'meas_i)`` (or the compensator's command for
+``z_i``), each axis bounded to its start +- ``command_limit`` (m on translations, rad on
+rotations). One call of :meth:`cycle` per command cycle with the measured positions and the
+force samples (one vector per integrator step) that arrived since the last one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model.axes import is_rotation
+from ..model.multinumerical import MultiNumericalSubstructure
+from ..model.multiscenario import MultiAxisScenario
+from .compensators import NoCompensation, make_compensator
+from .ilc import IterativeLearningController
+from .mimo import MimoLearning
+from .multirecord import MultiAxisRecord
+from .npc import PassivityController
+
+DEFAULT_LIMITS = {"translation": 0.1, "rotation": math.radians(10.0)}
+
+
+class MultiAxisLoop:
+    """The numerical substructure, the NPC, ILC and P of every axis, stepped cycle by cycle."""
+
+    def __init__(self, scenario: MultiAxisScenario, command_limit_m: float = DEFAULT_LIMITS["translation"],
+                 command_limit_rad: float = DEFAULT_LIMITS["rotation"], method: str | None = None):
+        self.scenario = scenario
+        self.axes = scenario.axes
+        self.n = scenario.n
+        self.numerical = MultiNumericalSubstructure(scenario, method)
+        self.dt = scenario.solver.dt_s
+        self.every = scenario.solver.command_every
+        period = scenario.solver.command_period_s
+        self.cycles = scenario.trial_cycles + 1
+        self.npc = [PassivityController(scenario.axis_npc(a), self.dt) for a in self.axes]
+        self.ilc = [IterativeLearningController(scenario.axis_ilc(a), self.cycles, period) for a in self.axes]
+        self.compensators = [make_compensator(scenario.compensator, period) for _ in self.axes]
+        self._compensate = not isinstance(self.compensators[0], NoCompensation)
+        self.mimo = MimoLearning(scenario, self.cycles) if scenario.ilc_coupling == "mimo" else None
+        self.kp = scenario.kp
+        self.limit = np.array([command_limit_rad if is_rotation(a) else command_limit_m for a in self.axes])
+        self.z0 = scenario.z0.copy()
+        self.force_static = scenario.static_interface_force_n
+        self.trial = 0
+        self._open = False
+        self.record = self._new_record()
+
+    def _new_record(self) -> MultiAxisRecord:
+        s, c, n = self.scenario.trial_steps, self.cycles, self.n
+        z, nan = np.zeros, (lambda *shape: np.full(shape, np.nan))
+        delta = np.column_stack([i.delta for i in self.ilc])
+        return MultiAxisRecord(self.axes, np.arange(s) * self.dt, z((s, n)), z((s, n)), z((s, n)), z((s, n)),
+                               z((s, n)), np.arange(c) * self.scenario.solver.command_period_s, z((c, n)),
+                               nan(c, n), nan(c, n), nan(c, n), delta, self.z0.copy(), self.force_static.copy(),
+                               self.every)
+
+    @property
+    def open(self) -> bool:
+        return self._open
+
+    @property
+    def finished(self) -> bool:
+        return self.record.cycles_done >= self.cycles
+
+    def start_trial(self, z_meas: np.ndarray | None = None) -> None:
+        """Reset the substructure and the controllers; ``z_meas``: where the robot is seen at the
+        start (default ``z0``)."""
+        self.numerical.reset()
+        for npc in self.npc:
+            npc.reset()
+        for comp in self.compensators:
+            comp.reset()
+        self.record = self._new_record()
+        self._zmeas_prev = self.z0.copy() if z_meas is None else np.asarray(z_meas, dtype=float).copy()
+        self._zdot_meas = np.zeros(self.n)
+        self._u_sent = np.zeros(self.n)
+        self._zad_sent = self.z0.copy()
+        self._force_ad = self.force_static.copy()
+        self._open = True
+
+    def cycle(self, z_meas: np.ndarray, forces) -> np.ndarray:
+        """One command cycle: integrate over ``forces`` (one vector per step), return zad per axis."""
+        if not self._open:
+            raise RuntimeError("start_trial() first")
+        rec = self.record
+        k = rec.cycles_done
+        if k >= self.cycles:
+            raise RuntimeError("the trial is over: end_trial() and start_trial()")
+        z_meas = np.asarray(z_meas, dtype=float)
+        num, npcs, n = self.numerical, self.npc, self.n
+        zdm = self._zdot_meas
+        f_ad = self._force_ad
+        i = rec.steps_done
+        steps = 0
+        for f in forces:
+            if num.k >= len(rec.t_step):
+                break  # a late final cycle: no steps beyond the trial
+            f = np.asarray(f, dtype=float)
+            zdot = num.zdot
+            fd = np.array([npcs[j].step(float(zdot[j]), float(zdm[j]), float(f[j]), float(f_ad[j]))
+                           for j in range(n)])
+            f_ad = f + fd
+            rec.z[i], rec.zdot[i] = num.z, zdot
+            rec.force_meas[i], rec.force_damping[i], rec.force_ad[i] = f, fd, f_ad
+            num.step(f_ad)
+            i += 1
+            steps += 1
+        rec.steps_done = i
+        self._force_ad = f_ad
+        if steps:
+            self._zdot_meas = (z_meas - self._zmeas_prev) / (steps * self.dt)
+            k_new = min(num.k // self.every, self.cycles - 1)
+            for j in range(k, k_new):  # cycles a catch-up skipped: their z from the steps
+                rec.z_cycle[j] = rec.z[j * self.every]
+            k = k_new
+        self._zmeas_prev = z_meas
+        z = num.z.copy()
+        e = z - z_meas
+        delta = rec.delta_ilc[k]
+        if self._compensate:
+            z0 = self.z0
+            target = z0 + np.array([c.command(float(z[j] - z0[j]), float(z_meas[j] - z0[j]), float(self._u_sent[j]))
+                                    for j, c in enumerate(self.compensators)])
+        else:
+            target = z
+        zad = target + delta + self.kp * e
+        lo, hi = self.z0 - self.limit, self.z0 + self.limit
+        bad = ~((zad >= lo) & (zad <= hi))  # NaN included
+        if bad.any():
+            rec.command_clipped += 1
+            nonfinite = ~np.isfinite(zad)
+            if nonfinite.any():  # hold the last command on that axis and count it
+                rec.faults += 1
+                zad = np.where(nonfinite, self._zad_sent, zad)
+            zad = np.clip(zad, lo, hi)
+        rec.z_cycle[k], rec.z_meas[k], rec.e_track[k], rec.z_command[k] = z, z_meas, e, zad
+        rec.cycles_done = k + 1
+        self._u_sent = zad - self.z0
+        self._zad_sent = zad
+        return zad
+
+    def learnable(self, rec: MultiAxisRecord) -> bool:
+        """Complete, and every tracking error finite and within the command bound."""
+        e = rec.e_track[: rec.cycles_done]
+        return rec.cycles_done == self.cycles and bool(np.all(np.abs(e) <= self.limit))
+
+    def end_trial(self) -> MultiAxisRecord:
+        """Close the trial and learn from it (Eq. 1 per axis, or through the coupling)."""
+        rec = self.record
+        self._open = False
+        self.trial += 1
+        for comp in self.compensators:
+            comp.end_trial()
+        if self.learnable(rec):
+            e = rec.e_track[: rec.cycles_done]
+            if self.mimo is not None:
+                e = self.mimo.learning_error(rec)
+            for j, ilc in enumerate(self.ilc):
+                ilc.update(e[:, j])
+        return rec
+
+    def abort_trial(self) -> MultiAxisRecord:
+        """Close the trial without learning from it."""
+        self._open = False
+        self.trial += 1
+        return self.record

@@ -1,0 +1,76 @@
+"""The multi-axis hybrid loop: one axis is the one-axis loop, three axes learn on every axis."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rthshil.model.multireference import multi_axis_reference
+from rthshil.model.multiscenario import MultiAxisScenario, MultiExcitation, MultiNumerical, load_multi_axis_scenario
+from rthshil.model.overrides import apply_overrides
+from rthshil.model.reference import reference_solution
+from rthshil.model.scenario import load_scenario
+from rthshil.studies.multivirtual import MultiAxisExperiment, convergence, run_multi_axis_campaign
+from rthshil.studies.virtual import run_campaign
+from rthshil.transfer.settings import TransferSettings
+
+
+def one_axis_as_multi() -> MultiAxisScenario:
+    """kist-table1 written as a multi-axis scenario with the single axis z."""
+    sc = load_scenario("kist-table1")
+    n = sc.numerical
+    return MultiAxisScenario(
+        name="kist-table1-z", axes=("z",), g=sc.g, kp=sc.kp,
+        excitation=MultiExcitation(sc.excitation.frequency_hz, (sc.excitation.amplitude_m,)),
+        numerical=MultiNumerical(mass_kg=n.mass_kg, stiffness=((n.stiffness_n_per_m,),),
+                                 damping=((n.damping_n_s_per_m,),), rest_length_m=n.rest_length_m),
+        ilc=sc.ilc, npc=sc.npc, solver=sc.solver)
+
+
+def test_one_axis_is_the_one_axis_loop():
+    """Trial by trial the same errors as the one-axis virtual experiment (same objects, same plant)."""
+    one = load_scenario("kist-table1")
+    multi = one_axis_as_multi()
+    transfer = TransferSettings.of(one)
+    a = run_campaign(one, transfer, 3, with_reference=False)
+    b = MultiAxisExperiment(multi, TransferSettings.of_defaults(multi.transfer)).run(3)
+    for ta, tb in zip(a.trials, b.trials):
+        assert tb["e_rms_rel"] == pytest.approx(ta.e_rms_rel, rel=1e-9)
+        assert tb["e_rms_rel_axes"]["z"] == pytest.approx(ta.e_rms_rel, rel=1e-9)
+    np.testing.assert_allclose(b.last.z_meas[:, 0], a.last.z_meas, rtol=0, atol=1e-12)
+
+
+def test_one_axis_reference_is_the_one_axis_reference():
+    one = load_scenario("kist-table1")
+    ref1 = reference_solution(one)
+    ref = multi_axis_reference(one_axis_as_multi())
+    every = one.solver.command_every
+    np.testing.assert_allclose(ref.z[:, 0], ref1.z[::every][: len(ref.z)], atol=2e-8)
+    np.testing.assert_allclose(ref.force[:, 0], ref1.force[::every][: len(ref.z)], atol=2e-4)
+
+
+@pytest.fixture(scope="module")
+def three_axes():
+    sc = load_multi_axis_scenario("kist-table1-3d")
+    transfer = TransferSettings.of_defaults(sc.transfer)
+    dec = run_multi_axis_campaign(sc, transfer, 6)
+    mimo = run_multi_axis_campaign(apply_overrides(sc, {"ilc_coupling": "mimo"}), transfer, 6)
+    return dec, mimo
+
+
+def test_decentralised_ilc_converges_on_every_axis(three_axes):
+    dec, _ = three_axes
+    assert all(t["stable"] and t["learned"] for t in dec.trials)
+    for axis, ratio in convergence(dec.trials).items():
+        assert ratio >= 10.0, (axis, ratio)
+    last = dec.trials[-1]
+    # and the run follows its reference: the measured interface within 0.1 mm on every axis
+    assert max(last["z_meas_vs_ref_rms_axes"].values()) < 1e-4
+    assert set(last["e_rms_rel_axes"]) == {"x", "y", "z"}
+
+
+def test_mimo_is_at_least_as_good_as_decentralised(three_axes):
+    dec, mimo = three_axes
+    assert mimo.mimo is not None and mimo.mimo["delay_ms"][0] > 0
+    for axis in ("x", "y", "z"):
+        assert mimo.trials[-1]["e_rms_rel_axes"][axis] <= 1.02 * dec.trials[-1]["e_rms_rel_axes"][axis]
