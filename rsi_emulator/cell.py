@@ -14,6 +14,11 @@ the turn A, B, C) by inverse kinematics; the 1-D models (``ideal``, ``second-ord
 run one per Cartesian axis, three translations and three angles. The specimen sees the flange's
 height (the paper's vertical interface).
 
+A multi-axis scenario (:class:`~rthshil.model.multiscenario.MultiAxisScenario`) hangs its
+specimen (:mod:`rthshil.model.specimen3d`) from the flange's whole pose: each of the scenario's
+axes is the flange's offset on that axis from the start (translations in m, the turn A, B, C in
+rad), its velocity the offset's change over the 1 ms step; the force of every axis is kept.
+
 The specimen's force is kept in a bounded :class:`~rthshil.plant.ForceHistory`, so that a
 simulated sensor sampled at any recent instant, from its own thread, gets the force of that
 instant, and hours of emulation take no more memory than seconds.
@@ -23,9 +28,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from rthshil.model.multiscenario import MultiAxisScenario
 from rthshil.model.scenario import Scenario
 from rthshil.model.settings import ControllerImperfections
 from rthshil.model.specimen import make_specimen
+from rthshil.transfer.flange import FlangeLoad
 from rthshil.transfer.plant import CartesianMotion, ForceHistory, JointMotion, Plant
 
 __all__ = ["Cell"]
@@ -37,7 +46,7 @@ class Cell:
     """Robot + delays + specimen, advanced to a time (s since the cell started)."""
 
     def __init__(self, robot: CartesianMotion, pre_delay_s: float, post_delay_s: float, cycle_s: float,
-                 scenario: Scenario | None = None, history_s: float = 16.0,
+                 scenario: Scenario | MultiAxisScenario | None = None, history_s: float = 16.0,
                  controller: ControllerImperfections | None = None):
         if pre_delay_s < cycle_s - 1e-9:
             raise ValueError(f"the pre-processing delay ({pre_delay_s * 1e3:g} ms) must be at least one "
@@ -45,17 +54,28 @@ class Cell:
         self.robot = robot
         self.dt = robot.dt
         self.cycle = cycle_s
-        if scenario is not None:
-            robot.z0 = scenario.z0
-        self.plant = Plant(robot, pre_delay_s, post_delay_s, self.dt,
-                           make_specimen(scenario) if scenario is not None else None, capacity=8192, controller=controller)
-        self.forces = ForceHistory(self.dt, capacity=max(1024, round(history_s / self.dt)))
+        capacity = max(1024, round(history_s / self.dt))
+        self.multi: FlangeLoad | None = None
+        if isinstance(scenario, MultiAxisScenario):  # the specimen on the flange's whole pose
+            self.multi = FlangeLoad(scenario, self.dt)
+            self.axis_forces = [ForceHistory(self.dt, capacity=capacity) for _ in scenario.axes]
+            specimen = None
+        else:
+            if scenario is not None:
+                robot.z0 = scenario.z0
+            specimen = make_specimen(scenario) if scenario is not None else None
+        self.plant = Plant(robot, pre_delay_s, post_delay_s, self.dt, specimen, capacity=8192, controller=controller)
+        self.forces = ForceHistory(self.dt, capacity=capacity)
         self.reset()
 
     def reset(self) -> None:
         self.plant.reset()
         self.t_last_correction = -math.inf
         self.forces.reset(self.plant.force)
+        if self.multi is not None:
+            self.multi.reset()
+            for h, f in zip(self.axis_forces, self.multi.force):
+                h.reset(float(f))
 
     @property
     def t(self) -> float:
@@ -80,14 +100,35 @@ class Cell:
         """Simulate in 1 ms steps up to ``t_end`` (s), not beyond what the pre-delay allows."""
         t_end = min(t_end, self.horizon())
         plant, dt = self.plant, self.dt
+        if self.multi is not None:
+            while plant.t + dt <= t_end + 1e-12:
+                self._multi_step()
+            return
         while plant.t + dt <= t_end + 1e-12:
             self.forces.append(plant.step())
+
+    def _multi_step(self) -> None:
+        """One 1 ms step of the robot, then the multi-axis specimen on the flange's new pose."""
+        assert self.multi is not None
+        self.plant.step()
+        for h, f in zip(self.axis_forces, self.multi.step(self.robot)):
+            h.append(float(f))
+
+    @property
+    def max_offset(self) -> list[float]:
+        """A multi-axis cell: the flange's largest actual offset on each of its six axes (m, rad)."""
+        return self.multi.max_offset.tolist() if self.multi is not None else [0.0] * 6
 
     def measured_offset_mm(self, t: float) -> tuple[float, ...]:
         """The post-delayed flange offset (what RIst shows) at time ``t``: X Y Z (mm), the turn
         A B C (deg)."""
         m = self.plant.measured(t)
         return (m[0] * 1e3, m[1] * 1e3, m[2] * 1e3, m[3] / DEG, m[4] / DEG, m[5] / DEG)
+
+    def axis_forces_at(self, t: float) -> np.ndarray:
+        """A multi-axis cell: the specimen's force on each of the scenario's axes at time ``t``
+        (N, N m; positive pulling the flange toward negative). Safe to call from another thread."""
+        return np.array([h.at(t) for h in self.axis_forces])
 
     def force_at(self, t: float) -> float:
         """The specimen's interface force (N) at time ``t``, interpolated between 1 ms steps

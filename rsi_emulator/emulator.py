@@ -29,11 +29,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rthshil.base.stats import Histogram
+from rthshil.model.multiscenario import MultiAxisScenario
 from rthshil.model.period import DEFAULT_PERIOD, CommandPeriod
 from rthshil.model.rotations import abc_rotation, kuka_abc_deg
 from rthshil.model.scenario import Scenario
 from rthshil.model.settings import ControllerImperfections
-from rthshil.model.toolframe import ToolFrame
+from rthshil.model.toolframe import AXIS_COMPONENT, ToolFrame
 from rthshil.protocol.codec import Rejected, RobEncoder, SenDecoder
 from rthshil.protocol.cycle import check_cycle_ms
 from rthshil.protocol.ethernet import EthernetConfig
@@ -81,7 +82,8 @@ class EmulatorSettings:
 
 
 class Emulator(asyncio.DatagramProtocol):
-    def __init__(self, config: EthernetConfig, settings: EmulatorSettings, scenario: Scenario | None = None,
+    def __init__(self, config: EthernetConfig, settings: EmulatorSettings,
+                 scenario: Scenario | MultiAxisScenario | None = None,
                  status_stream=sys.stderr):  # None: no status lines
         s = settings
         self._tool = s.tool if s.tool is not None else ToolFrame()  # what hangs on the simulated sensor
@@ -310,13 +312,21 @@ class Emulator(asyncio.DatagramProtocol):
                 "delay_reported": self.controller.late_total, "counters": dict(self.counters),
                 "period": period, "max_applied_step_mm": self.max_applied_step_mm, "correction_mode": self.settings.correction, "actuator": self.settings.actuator,
                 "pre_delay_ms": self.settings.pre_delay_s * 1e3, "post_delay_ms": self.settings.post_delay_s * 1e3,
-                "message": self.controller.message}
+                "message": self.controller.message,
+                "max_offset": {"x_mm": self.cell.max_offset[0] * 1e3, "y_mm": self.cell.max_offset[1] * 1e3,
+                               "z_mm": self.cell.max_offset[2] * 1e3, "a_deg": math.degrees(self.cell.max_offset[3]),
+                               "b_deg": math.degrees(self.cell.max_offset[4]),
+                               "c_deg": math.degrees(self.cell.max_offset[5])}
+                if self.cell.multi is not None else None}
 
     def wrench(self) -> tuple[float, ...]:
         """The specimen's force on the sensor now (Fz: positive pulling the flange down). With a
         ``tool`` (or once the flange has turned) in the sensor's own axes: the specimen's pull,
         vertical in the base, turned with the flange, plus the tool's weight."""
-        f = self.cell.force_at(time.monotonic() - self.t_mono0)
+        t = time.monotonic() - self.t_mono0
+        if self.cell.multi is not None:
+            return self.axes_wrench(self.cell.axis_forces_at(t))
+        f = self.cell.force_at(t)
         if self.settings.tool is None and not self.robot.turned:
             return (0.0, 0.0, f, 0.0, 0.0, 0.0)
         frame = self._tool
@@ -324,5 +334,20 @@ class Emulator(asyncio.DatagramProtocol):
         r_bs = self.robot.orientation() @ r_ts  # base <- tool <- sensor
         f_t = r_ts @ (r_bs.T @ np.array([0.0, 0.0, -f]))  # the pull at the tool's origin, in the tool's axes
         m_t = np.cross(-np.asarray(frame.sensor_offset_m, dtype=float), f_t)  # about the sensor's origin
+        w = np.concatenate([r_ts.T @ f_t, r_ts.T @ m_t]) + frame.weight_wrench(r_bs)
+        return tuple(float(x) for x in w)
+
+    def axes_wrench(self, forces: np.ndarray) -> tuple[float, ...]:
+        """A multi-axis cell's wrench on the sensor, in the sensor's own axes (the flange's turned
+        with it; the tool's rotation, offset and weight when there is one): the specimen's force
+        on each axis pulls the flange toward that axis' negative."""
+        on_flange = np.zeros(6)  # force and moment on the flange, Base axes, about the interface point
+        for axis, f in zip(self.cell.multi.axes, forces):  # type: ignore[union-attr]
+            on_flange[AXIS_COMPONENT[axis]] = -f
+        frame = self._tool
+        r_ts = frame.rotation
+        r_bs = self.robot.orientation() @ r_ts  # base <- tool <- sensor
+        f_t = r_ts @ (r_bs.T @ on_flange[:3])  # in the tool's axes
+        m_t = r_ts @ (r_bs.T @ on_flange[3:]) + np.cross(-np.asarray(frame.sensor_offset_m, dtype=float), f_t)
         w = np.concatenate([r_ts.T @ f_t, r_ts.T @ m_t]) + frame.weight_wrench(r_bs)
         return tuple(float(x) for x in w)

@@ -50,6 +50,12 @@ def add_controller_args(p: argparse.ArgumentParser, learning: bool = True) -> No
                    help="the delay it compensates (extrapolation) or starts from (ats)")
 
 
+def add_coupling_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ilc-coupling", choices=("decentralised", "mimo"),
+                   help="a multi-axis scenario's ILC: Eq. 1 per axis, or through the identified coupling "
+                        "between the axes (default: the scenario's ilc_coupling)")
+
+
 def add_motion_model_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--motion-model", choices=MOTION_MODELS,
                    help="joint-space motion model of the arms (default: the scenario's [transfer], else independent)")

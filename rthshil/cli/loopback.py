@@ -12,6 +12,7 @@ from ..rsi.settings import TrialHealth
 from ..transfer.registry import ACTUATORS
 from .common import (
     add_controller_args,
+    add_coupling_arg,
     add_cycle_arg,
     add_monitor_args,
     add_motion_model_arg,
@@ -56,6 +57,7 @@ def add_parser(sub) -> None:
     add_controller_args(p, learning=False)
     add_touch_off_arg(p)
     add_monitor_args(p)
+    add_coupling_arg(p)
     p.set_defaults(func=run)
 
 
@@ -64,7 +66,14 @@ def run(args: argparse.Namespace) -> int:
 
     from ..control.trials import print_progress
     from ..lab.loopback import LoopbackFault, loopback_transfer, run_loopback
+    from ..model.multiscenario import is_multi_axis
 
+    if is_multi_axis(args.scenario):
+        from .multiaxis import run_multi_axis_loopback_cli
+
+        return run_multi_axis_loopback_cli(args)
+    if args.ilc_coupling:
+        raise ConfigError("--ilc-coupling is for a multi-axis scenario (kist-table1-3d, or a file that names its axes)")
     scenario = controlled_scenario(args)
     period = period_from_args(args)
     transfer = loopback_transfer(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,

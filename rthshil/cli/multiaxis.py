@@ -1,4 +1,4 @@
-"""``rthshil virtual --scenario kist-table1-3d``: the virtual experiment of a multi-axis scenario."""
+"""``rthshil virtual`` and ``rthshil loopback`` on a multi-axis scenario (``--scenario kist-table1-3d``)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,17 @@ import time
 
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
-from .common import controller_overrides, is_arm, options_for, period_from_args
+from ..control.trials import TrialResult
+from .common import controller_overrides, monitor_launcher, options_for, period_from_args
 
 
-def _unsupported(args: argparse.Namespace) -> list[str]:
+def _unsupported(args: argparse.Namespace, loopback: bool = False) -> list[str]:
     """The one-axis options a multi-axis run does not take."""
-    flags = {"--touch-off": args.touch_off, "--sweep-delays": args.sweep_delays, "--plots": args.plots,
-             "--motion-model": args.motion_model}
+    flags = {"--touch-off": args.touch_off, "--plots": args.plots}
+    if loopback:
+        flags.update({"--space axis": args.space == "axis"})
+    else:
+        flags["--sweep-delays"] = args.sweep_delays
     given = [flag for flag, value in flags.items() if value]
     if args.ilc == "auto":
         given.append("--ilc auto")
@@ -36,10 +40,10 @@ def multi_axis_scenario(args: argparse.Namespace):
     return apply_overrides(scenario, overrides) if overrides else scenario
 
 
-def print_trial(result: dict) -> None:
-    axes = "  ".join(f"{a} {v:.3e}" for a, v in result["e_rms_rel_axes"].items())
-    print(f"trial {result['trial']:3d}  e_rms_rel {result['e_rms_rel']:.3e}  ({axes})"
-          + ("" if result["stable"] else f"  UNSTABLE: {result['reason']}"), file=sys.stderr)
+def print_trial(result: TrialResult, extra: str = "") -> None:
+    axes = "  ".join(f"{a} {v:.3e}" for a, v in (result.e_rms_rel_axes or {}).items())
+    print(f"trial {result.trial:3d}  e_rms_rel {result.e_rms_rel:.3e}  ({axes})" + extra
+          + ("" if result.stable else f"  UNSTABLE: {result.reason}"), file=sys.stderr, flush=True)
 
 
 def run_multi_axis_virtual(args: argparse.Namespace) -> int:
@@ -50,21 +54,20 @@ def run_multi_axis_virtual(args: argparse.Namespace) -> int:
 
     bad = _unsupported(args)
     if bad:
-        raise ConfigError(f"{', '.join(bad)}: not for a multi-axis scenario (one 1-D actuator per axis, one campaign)")
+        raise ConfigError(f"{', '.join(bad)}: not for a multi-axis scenario (one campaign, one robot model)")
     t_start = time.perf_counter()
     scenario = multi_axis_scenario(args)
     name = args.actuator or scenario.transfer.actuator or "second-order"
-    if "," in name or is_arm(name):
-        raise ConfigError(f"--actuator {name}: a multi-axis virtual run takes one 1-D actuator model for every axis "
-                          "(the arms move all six axes in the emulator: rthshil loopback)")
+    if "," in name:
+        raise ConfigError(f"--actuator {name}: a multi-axis run takes one robot model (an arm, or a 1-D model per axis)")
     options = options_for(name, args, args.wn_hz, args.zeta)
     transfer = TransferSettings.of_defaults(scenario.transfer, name, None if args.delay_ms is None
-                                            else args.delay_ms * 1e-3, options=options)
+                                            else args.delay_ms * 1e-3, args.motion_model, options=options)
     writer = RecordWriter(args.record, columns(scenario.axes), formats(scenario.axes)) if args.record else None
 
-    def on_trial(result: dict, rec) -> None:
+    def on_trial(result: TrialResult, rec) -> None:
         if writer is not None:
-            writer.write(rows(rec, result["trial"], (result["trial"] - 1) * scenario.trial_duration_s))
+            writer.write(rows(rec, result.trial, (result.trial - 1) * scenario.trial_duration_s))
             writer.sync()
 
     try:
@@ -82,5 +85,54 @@ def run_multi_axis_virtual(args: argparse.Namespace) -> int:
         print(f"rthshil virtual: {result.fault}", file=sys.stderr)
     last = result.trials[-1]
     print(f"{scenario.name}: {len(result.trials)} trials over {', '.join(scenario.axes)}, final e_rms_rel "
-          f"{last['e_rms_rel']:.3e}; {out['simulated_s']:.0f} s simulated in {out['wall_s']:.2f} s", file=sys.stderr)
+          f"{last.e_rms_rel:.3e}; {out['simulated_s']:.0f} s simulated in {out['wall_s']:.2f} s", file=sys.stderr)
     return 1 if result.diverged else 0
+
+
+def run_multi_axis_loopback_cli(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from ..lab.loopback import LoopbackFault, loopback_transfer
+    from ..lab.multiloopback import run_multi_axis_loopback
+    from ..rsi.settings import TrialHealth
+
+    bad = _unsupported(args, loopback=True)
+    if bad:
+        raise ConfigError(f"{', '.join(bad)}: not for a multi-axis scenario (Cartesian corrections, one campaign)")
+    if args.can != "virtual":
+        raise ConfigError("this loopback runs in one process on python-can's virtual bus")
+    scenario = multi_axis_scenario(args)
+    period = period_from_args(args)
+    transfer = loopback_transfer(scenario, args.actuator, None if args.delay_ms is None else args.delay_ms * 1e-3,
+                                 args.motion_model, period)
+    print(f"rthshil loopback: {scenario.name} over {', '.join(scenario.axes)}, {transfer.actuator}, tau = "
+          f"{transfer.pre_delay_s * 1e3:g} + {transfer.post_delay_s * 1e3:g} ms, {args.trials} trials, cycle "
+          f"{period.cycle_ms:g} ms", file=sys.stderr)
+    launcher = monitor_launcher(args)
+    monitor = None
+    if launcher is not None:
+        def monitor(server, emulator):
+            return launcher.start(server, scenario.name, None)
+    try:
+        result = asyncio.run(run_multi_axis_loopback(
+            scenario, transfer, args.trials, period, args.record, args.settle_s, args.return_s,
+            None if args.quiet else print_trial, timeout=args.timeout, monitor=monitor,
+            health=TrialHealth(args.max_late_share, args.max_stale_share, args.max_late_run_ms * 1e-3)))
+    except LoopbackFault as exc:
+        print(f"rthshil loopback: {exc}", file=sys.stderr)
+        if exc.summary is not None and args.json:
+            write_json(args.json, exc.summary)
+        return 1
+    finally:
+        if launcher is not None:
+            launcher.close()
+    out = result.as_dict()
+    if launcher is not None:
+        out["monitor"] = launcher.summary()
+    write_json(args.json, out)
+    t = result.campaign.trials
+    print(f"loopback: {len(t)} trials over {', '.join(scenario.axes)}, e_rms_rel {t[0].e_rms_rel:.3e} -> "
+          f"{t[-1].e_rms_rel:.3e}, late packets {out['late_packets']}, RSI timeouts {out['rsi_timeouts']}, "
+          f"reply p99 {out['latency'].get('p99_us')} us" + (f"; FAULT {out['fault']}" if out.get("fault") else ""),
+          file=sys.stderr)
+    return 1 if out.get("fault") else 0

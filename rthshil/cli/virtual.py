@@ -12,6 +12,7 @@ from ..base.jsonfile import write_json
 from ..transfer.registry import ACTUATORS
 from .common import (
     add_controller_args,
+    add_coupling_arg,
     add_cycle_arg,
     add_motion_model_arg,
     add_scenario_args,
@@ -44,9 +45,7 @@ def add_parser(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no per-trial progress lines")
     p.add_argument("--record", type=output_file, help="write every trial per cycle, in the server's record format (CSV)")
     add_touch_off_arg(p)
-    p.add_argument("--ilc-coupling", choices=("decentralised", "mimo"),
-                   help="a multi-axis scenario's ILC: Eq. 1 per axis, or through the identified coupling "
-                        "between the axes (default: the scenario's ilc_coupling)")
+    add_coupling_arg(p)
     p.set_defaults(func=run)
 
 

@@ -39,6 +39,23 @@ class MultiAxisRecord:
     command_clipped: int = 0
     faults: int = 0
 
+    def row(self, k: int) -> tuple[float, ...]:
+        """Cycle ``k`` as ``(t_s, then per axis: z, zad, z'meas, F', Fd)`` (the columns of
+        :func:`columns` after ``trial`` and ``k``; forces as the one-axis row's, of the newest
+        step the command was computed with, at k = 0 the start's)."""
+        i = k * self.every - 1
+        if k == 0:
+            f, fd = self.force_start, np.zeros(len(self.axes))
+        elif i < self.steps_done:
+            f, fd = self.force_meas[i], self.force_damping[i]
+        else:
+            f = fd = np.full(len(self.axes), np.nan)
+        out: list[float] = [float(self.t_cycle[k])]
+        for j in range(len(self.axes)):
+            out += [float(self.z_cycle[k, j]), float(self.z_command[k, j]), float(self.z_meas[k, j]), float(f[j]),
+                    float(fd[j])]
+        return tuple(out)
+
     def moved(self) -> np.ndarray:
         """max |z - z0| per axis over the trial's cycles (m, rad)."""
         c = self.cycles_done
@@ -90,27 +107,28 @@ def columns(axes: tuple[str, ...]) -> list[str]:
     return out
 
 
+def axis_columns(axes: tuple[str, ...]) -> list[str]:
+    """Per axis: its position, command, measured position, force and NPC force (by axis and unit)."""
+    return columns(axes)[3:]
+
+
+def server_columns(axes: tuple[str, ...]) -> list[str]:
+    """A server's (and the loopback's) multi-axis record: the one-axis record's columns
+    (:data:`rthshil.control.record.COLUMNS`) with the physics columns per axis."""
+    return ["ipoc", "t_s", "phase", "trial", "k", *axis_columns(axes), "latency_us", "flags"]
+
+
+def server_formats(axes: tuple[str, ...]) -> list[str]:
+    return ["%d", "%.6f", "%d", "%d", "%d"] + formats(axes)[3:] + ["%.1f", "%d"]
+
+
 def formats(axes: tuple[str, ...]) -> list[str]:
     return ["%d", "%d", "%.6f"] + ["%.9g", "%.9g", "%.9g", "%.6g", "%.6g"] * len(axes)
 
 
 def rows(rec: MultiAxisRecord, trial: int, t0_s: float = 0.0) -> np.ndarray:
     """The trial's rows (one per cycle done), in :func:`columns` order."""
-    c, n = rec.cycles_done, len(rec.axes)
-    out = np.full((c, 3 + 5 * n), np.nan)
-    out[:, 0] = trial
-    out[:, 1] = np.arange(c)
-    out[:, 2] = t0_s + rec.t_cycle[:c]
-    idx = np.arange(c) * rec.every - 1  # the newest step each command was computed with
-    ok = (idx >= 0) & (idx < rec.steps_done)
-    for j in range(n):
-        base = 3 + 5 * j
-        out[:, base] = rec.z_cycle[:c, j]
-        out[:, base + 1] = rec.z_command[:c, j]
-        out[:, base + 2] = rec.z_meas[:c, j]
-        f = np.full(c, np.nan)
-        fd = np.full(c, np.nan)
-        f[ok], fd[ok] = rec.force_meas[idx[ok], j], rec.force_damping[idx[ok], j]
-        f[0], fd[0] = rec.force_start[j], 0.0
-        out[:, base + 3], out[:, base + 4] = f, fd
-    return out
+    out = np.array([(trial, k, *rec.row(k)) for k in range(rec.cycles_done)], dtype=float)
+    if len(out):
+        out[:, 2] += t0_s
+    return out.reshape(rec.cycles_done, 3 + 5 * len(rec.axes))

@@ -28,10 +28,14 @@ from typing import Literal, Sequence
 import numpy as np
 
 from ..base.config import ConfigError
+from ..model.axes import is_rotation
+from ..model.multireference import MultiAxisReference
 from ..model.reference import ReferenceSolution
 from .alignment import aligned_error, contact_onset
 from .fidelity import Fidelity
 from .hybrid import HybridLoop
+from .multiaxis import MultiAxisLoop
+from .multirecord import MultiAxisRecord
 from .record import TrialRecord
 from .touchoff import TouchOff
 
@@ -69,9 +73,17 @@ class TrialResult:
     z_meas_vs_ref_rms_m: float | None = None
     force_vs_ref_rms_n: float | None = None
     contact_onset_error_ms: float | None = None
+    # a multi-axis trial (rthshil.control.multiaxis): e_rms_rel per axis, and each axis' own figures
+    # (e_max, npc_max_force, npc_energy_j, max_abs_deviation, against the reference); the scalar
+    # figures above are then over all axes (e_rms_rel) or over the translations (m, N)
+    e_rms_rel_axes: dict[str, float] | None = None
+    axes: dict[str, dict[str, float]] | None = None
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        out = asdict(self)
+        if self.axes is None:  # a one-axis trial: the fields it always had
+            del out["e_rms_rel_axes"], out["axes"]
+        return out
 
 
 def summarize_trial(trial: int, rec: TrialRecord, z0: float, dt: float, cycles: int, learned: bool,
@@ -96,11 +108,56 @@ def summarize_trial(trial: int, rec: TrialRecord, z0: float, dt: float, cycles: 
     return result
 
 
+def multi_axis_result(trial: int, rec: MultiAxisRecord, loop: MultiAxisLoop, learned: bool, reason: str | None,
+                      invalid_force_samples: int = 0, reference: MultiAxisReference | None = None) -> TrialResult:
+    """The figures of one multi-axis trial: :class:`TrialResult` with the scalar figures over all
+    axes (``e_rms_rel``) or over the translations (m, N; energy over all axes, J), and per axis."""
+    axes, c = rec.axes, rec.cycles_done
+    trans = np.array([not is_rotation(a) for a in axes])
+    moved, e_max = rec.moved(), (rec.e_max() if c else np.full(len(axes), math.nan))
+    f_max, energy = rec.npc_max_force(), rec.npc_energy(loop.dt)
+    per_axis: dict[str, dict[str, float]] = {
+        a: {"e_max": float(e_max[j]), "npc_max_force": float(f_max[j]), "npc_energy_j": float(energy[j]),
+            "max_abs_deviation": float(moved[j])} for j, a in enumerate(axes)}
+    completed = c == loop.cycles
+    first = lambda x: float(np.max(x[trans])) if trans.any() else math.nan  # noqa: E731
+    dev = first(moved) if c else math.nan
+    stable = reason is None and completed and bool(np.all(np.isfinite(moved)))
+    onset = None
+    if "z" in axes and rec.steps_done:
+        iz = axes.index("z")
+        onset = contact_onset(rec.t_step[: rec.steps_done], rec.force_meas[: rec.steps_done, iz],
+                              float(rec.force_start[iz]))
+    result = TrialResult(trial, rec.e_rms_rel(), first(e_max), first(f_max), float(np.sum(energy)), dev, completed,
+                         learned, stable, invalid_force_samples=invalid_force_samples, reason=reason,
+                         simulated_s=rec.steps_done * loop.dt, commands_clipped=rec.command_clipped,
+                         nonfinite_measurements=rec.faults, contact_onset_s=onset,
+                         e_rms_rel_axes=rec.e_rms_rel_axes(), axes=per_axis)
+    if reference is not None and c:
+        idx = np.clip(np.arange(c) * rec.every, 0, max(rec.steps_done - 1, 0))
+        f = reference.rms_against(rec.z_meas[:c], rec.force_ad[idx])
+        for j, a in enumerate(axes):
+            per_axis[a]["z_meas_vs_ref_rms"] = float(f["z"][j])
+            per_axis[a]["force_vs_ref_rms"] = float(f["force"][j])
+        result.z_meas_vs_ref_rms_m = float(np.sqrt(np.sum(f["z"][trans] ** 2))) if trans.any() else None
+        result.force_vs_ref_rms_n = float(np.sqrt(np.sum(f["force"][trans] ** 2))) if trans.any() else None
+    return result
+
+
+def _finite(x) -> bool:
+    """A measured position (a float, or one per axis) that is finite on every axis."""
+    return math.isfinite(x) if isinstance(x, float) else bool(np.all(np.isfinite(x)))
+
+
+def _within(deviation, limit: float) -> bool:
+    return abs(deviation) < limit if isinstance(deviation, float) else bool(np.all(np.abs(deviation) < limit))
+
+
 class TrialDriver:
     """Settle, trial and return around a hybrid loop, for ``trials`` trials."""
 
-    def __init__(self, loop: HybridLoop, trials: int, settle_cycles: int = 0, return_cycles: int = 0,
-                 divergence_limit_m: float = math.inf, reference: ReferenceSolution | None = None,
+    def __init__(self, loop: HybridLoop | MultiAxisLoop, trials: int, settle_cycles: int = 0, return_cycles: int = 0,
+                 divergence_limit_m: float = math.inf, reference: ReferenceSolution | MultiAxisReference | None = None,
                  touch_off: bool = False):
         if trials < 1:
             raise ValueError(f"a campaign needs at least 1 trial, got {trials}")
@@ -110,9 +167,21 @@ class TrialDriver:
         self.trials = trials
         self.settle_cycles, self.return_cycles = settle_cycles, return_cycles
         self.divergence_limit = divergence_limit_m
-        # every trial against the reference solution, when there is one (rthshil.control.fidelity)
-        self.fidelity = None if reference is None else Fidelity(reference, loop.scenario.static_interface_force_n)
         self.z0 = loop.z0
+        self.fidelity: Fidelity | None = None
+        self.multi_reference: MultiAxisReference | None = None
+        if isinstance(loop, MultiAxisLoop):  # several axes: the trial driver's phases on every axis at once
+            if touch_off:
+                raise ConfigError("the touch-off probes one axis: not for a multi-axis scenario (leave --touch-off out)")
+            if reference is not None and not isinstance(reference, MultiAxisReference):
+                raise TypeError("a multi-axis loop is scored against a MultiAxisReference")
+            self.multi_reference = reference
+            self.touch_off = None
+            self._init_state(touch_off)
+            return
+        # every trial against the reference solution, when there is one (rthshil.control.fidelity)
+        assert not isinstance(reference, MultiAxisReference)
+        self.fidelity = None if reference is None else Fidelity(reference, loop.scenario.static_interface_force_n)
         # the touch-off before the first trial (rthshil.control.touchoff): its offset moves the
         # interface's zero, every command after it is the model's plus the offset
         sc = loop.scenario
@@ -121,6 +190,10 @@ class TrialDriver:
                               "specimen has none (leave --touch-off out)")
         self.touch_off = (TouchOff(sc.touch_off, loop.z0, loop.z0 - sc.y0, sc.static_interface_force_n,
                                    sc.solver.command_period_s, loop.dt) if touch_off else None)
+        self._init_state(touch_off)
+
+    def _init_state(self, touch_off: bool) -> None:
+        loop = self.loop
         self.offset = 0.0
         self.fault: str | None = None  # the campaign could not run (a touch-off refused)
         self._p_home: float | None = None  # the first position seen: where the interface's frame is z0
@@ -128,10 +201,10 @@ class TrialDriver:
         self.phase: Phase = "touch-off" if touch_off else "settle"
         self.trial = 0
         self.results: list[TrialResult] = []
-        self.first_record: TrialRecord | None = None
-        self.last_record: TrialRecord | None = None
+        self.first_record: TrialRecord | MultiAxisRecord | None = None
+        self.last_record: TrialRecord | MultiAxisRecord | None = None
         self._row_k: int | None = None  # the last call's trial cycle, None outside a trial
-        self._row_record: TrialRecord | None = None
+        self._row_record: TrialRecord | MultiAxisRecord | None = None
         self._in_phase = 0  # cycles spent in the present phase
         self._command = loop.z0
         self._return_from = loop.z0
@@ -166,6 +239,8 @@ class TrialDriver:
         k = self._row_k
         if k is None:
             return self._aux_row
+        if isinstance(self._row_record, MultiAxisRecord):
+            return (PHASE_CODES["trial"], self.trial, k, *self._row_record.row(k)[1:])
         _, z, zad, zm, f, fd = self._row_record.row(k)  # type: ignore[union-attr]
         return (PHASE_CODES["trial"], self.trial, k, z, zad, zm, f, fd)
 
@@ -201,7 +276,7 @@ class TrialDriver:
         (the next trial starts only when the sensor delivers), as does :attr:`held`."""
         self._row_k = None
         self._aux_row = None
-        if self._p_home is None and not math.isfinite(position_m):
+        if self._p_home is None and not _finite(position_m):
             return self._command  # no frame from a position that is not one: hold, wait for the next
         if self.phase == "touch-off":
             return self._touch_off_cycle(position_m, forces, ready)
@@ -275,7 +350,7 @@ class TrialDriver:
         self._row_k = loop.record.cycles_done - 1
         self._row_record = loop.record
         self._command = zad
-        if not abs(loop.numerical.z - self.z0) < self.divergence_limit:  # diverged (or NaN)
+        if not _within(loop.numerical.z - self.z0, self.divergence_limit):  # diverged (or NaN)
             self.abort_trial(f"diverged: the numerical interface left z0 +- {self.divergence_limit:g} m")
         elif loop.finished:
             if self._taint is not None:
@@ -293,10 +368,15 @@ class TrialDriver:
 
     def _close(self, rec: TrialRecord, learned: bool, reason: str | None, repeat: bool = False) -> None:
         loop = self.loop
-        learned = learned and loop.learnable(rec)
-        result = summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, self._invalid,
-                                 self.fidelity)
-        if loop.align != "none" and rec.cycles_done > 2:
+        learned = learned and loop.learnable(rec)  # type: ignore[arg-type]
+        if isinstance(loop, MultiAxisLoop):
+            assert isinstance(rec, MultiAxisRecord)
+            result = multi_axis_result(self.trial, rec, loop, learned, reason, self._invalid, self.multi_reference)
+        else:
+            assert isinstance(rec, TrialRecord)
+            result = summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, self._invalid,
+                                     self.fidelity)
+        if isinstance(loop, HybridLoop) and loop.align != "none" and rec.cycles_done > 2:
             c = rec.cycles_done
             e = aligned_error(rec.t_cycle[:c], rec.z_cycle[:c], rec.filled(rec.z_meas), loop.measurement_delay_s)
             result.measurement_delay_ms = loop.measurement_delay_s * 1e3

@@ -30,6 +30,7 @@ from rsi_emulator.emulator import Emulator
 
 from ..base.config import ConfigError
 from ..control.record import RecordWriter
+from ..model.multiscenario import MultiAxisScenario
 from ..model.period import DEFAULT_PERIOD, CommandPeriod
 from ..model.refcache import cached_reference
 from ..model.scenario import Scenario, at_command_period
@@ -37,6 +38,7 @@ from ..rsi.listener import Listener
 from ..rsi.rths import RthsTask
 from ..rsi.server import RsiServer
 from ..rsi.settings import ForceChannel, TrialHealth
+from ..studies.multivirtual import MultiAxisCampaign
 from ..studies.virtual import CampaignResult
 from ..transfer.registry import actuator_kind
 from ..transfer.settings import TransferSettings
@@ -54,7 +56,7 @@ class LoopbackFault(RuntimeError):
 
 @dataclass
 class LoopbackResult:
-    campaign: CampaignResult
+    campaign: CampaignResult | MultiAxisCampaign
     late_per_trial: list[int]
     latency_p99_per_trial_us: list[float]
     server: dict
@@ -110,8 +112,8 @@ class TrialMarks(Listener):
 LOOPBACK_FORCE_FAULT_S = 0.15
 
 
-def loopback_transfer(scenario: Scenario, actuator: str | None, delay_s: float | None, motion_model: str | None,
-                      period: CommandPeriod, space: str = "cartesian") -> TransferSettings:
+def loopback_transfer(scenario: Scenario | MultiAxisScenario, actuator: str | None, delay_s: float | None,
+                      motion_model: str | None, period: CommandPeriod, space: str = "cartesian") -> TransferSettings:
     """The emulated transfer system of a loopback: the scenario's ``[transfer]`` with what the
     command line gives instead (default actuator: the KR16), checked against the cycle. With no
     delay given anywhere it is 10 ms each side, or one cycle where that is longer (12 ms at
@@ -119,7 +121,7 @@ def loopback_transfer(scenario: Scenario, actuator: str | None, delay_s: float |
     given = delay_s is not None or scenario.transfer.pre_delay_s is not None
     if not given:
         delay_s = max(0.010, period.cycle_s)
-    transfer = TransferSettings.of(scenario, actuator, delay_s, motion_model, default_actuator="kr16")
+    transfer = TransferSettings.of_defaults(scenario.transfer, actuator, delay_s, motion_model, default_actuator="kr16")
     if not transfer.pre_delay_s >= period.cycle_s:
         source = "--delay-ms" if scenario.transfer.pre_delay_s is None else "transfer.pre_delay_s (or --delay-ms)"
         raise ConfigError(f"the pre-processing delay ({source}) must be at least one cycle ({period.cycle_ms:g} ms): "

@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..base.stats import Histogram
 from ..model.rotations import abc_rotation
+from .axesforces import AxesForceChannel
 from .forcesource import ForceSource
 from .settings import ForceChannel
 
@@ -28,19 +31,23 @@ class SensorTurn:
     the sensor's mounting in the tool frame; the first one seen is the tare's (the sensor is tared
     at the start pose, before RSI starts). Only kept for a channel with a ``tool``."""
 
-    def __init__(self, channel: ForceChannel):
+    def __init__(self, channel: ForceChannel | AxesForceChannel, always: bool = False):
+        """``always``: kept without a tool too (the sensor's axes then the tool's: a multi-axis
+        channel turns the wrench into the Base's axes)."""
         self.tool = channel.tool
+        self.always = always
+        self._rotation = channel.tool.rotation if channel.tool is not None else np.eye(3)
         self.now: tuple | None = None
         self._last_abc: tuple[float, ...] | None = None
         self._tare = None
 
     def update(self, pose: tuple[float, ...] | None) -> None:
-        if self.tool is None or pose is None:
+        if (self.tool is None and not self.always) or pose is None:
             return
         abc = pose[3:6]
         if abc != self._last_abc:
             self._last_abc = abc
-            r = abc_rotation(*(math.radians(v) for v in abc)) @ self.tool.rotation  # base <- tool <- sensor
+            r = abc_rotation(*(math.radians(v) for v in abc)) @ self._rotation  # base <- tool <- sensor
             if self._tare is None:
                 self._tare = r
             self.now = (r, self._tare)
@@ -49,8 +56,10 @@ class SensorTurn:
 class ForceSteps:
     """F' (N, positive pulling down) of each integrator step since the last datagram."""
 
-    def __init__(self, sensor: ForceSource, channel: ForceChannel, dt_s: float, steps_per_cycle: int,
-                 start_force_n: float):
+    def __init__(self, sensor: ForceSource, channel: ForceChannel | AxesForceChannel, dt_s: float,
+                 steps_per_cycle: int, start_force_n):
+        """``channel``: one axis' (its F' a float), or a multi-axis one (:class:`AxesForceChannel`:
+        F' per axis, ``start_force_n`` one per axis)."""
         self.sensor = sensor
         self.channel = channel
         self.dt = dt_s
@@ -58,8 +67,8 @@ class ForceSteps:
         self.last_force = start_force_n
         self.spoiled: str | None = None  # set when a sample was older than fault_after_s
         self.age = Histogram(100_000)  # age (us) of the force sample each step used (last bin: >= 100 ms)
-        self.turn = SensorTurn(channel)  # the task updates it from each datagram's RIst
-        self._forces: list[float] = []
+        self.turn = SensorTurn(channel, always=isinstance(channel, AxesForceChannel))  # updated from each RIst
+        self._forces: list = []
 
     def ready(self, t_arrival: float) -> bool:
         """The sensor delivers: a valid sample no older than ``stale_after_s`` at ``t_arrival``."""

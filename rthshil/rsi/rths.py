@@ -38,7 +38,7 @@ from .axis import AxisCorrection
 from .forces import ForceSteps
 from .forcesource import ForceSource, sensor_status
 from .settings import JOINTS, ForceChannel, TrialHealth
-from .tasks import NAN, NO_ROW, ZERO, Progress
+from .tasks import NAN, ZERO, Progress
 
 log = logging.getLogger("rthshil.task")
 
@@ -71,14 +71,22 @@ class RthsTask:
         self.sensor = sensor
         self.force = force
         self.loop = HybridLoop(self.scenario, command_limit_m=command_limit_m)
+        forces = ForceSteps(sensor, force, self.scenario.solver.dt_s, period.steps,
+                            self.scenario.static_interface_force_n)
+        self._campaign(trials, settle_s, return_s, command_limit_m, health, touch_off, reference, forces)
+
+    def _campaign(self, trials: int, settle_s: float, return_s: float, divergence_limit: float,
+                  health: TrialHealth, touch_off: bool, reference, forces: ForceSteps) -> None:
+        """The trial driver around :attr:`loop`, the force steps and the host-health rules."""
+        period = self.period
         self.driver = TrialDriver(self.loop, trials, settle_cycles=period.cycles(settle_s),
-                                  return_cycles=period.cycles(return_s), divergence_limit_m=command_limit_m,
+                                  return_cycles=period.cycles(return_s), divergence_limit_m=divergence_limit,
                                   reference=reference, touch_off=touch_off)
         self.dt = self.scenario.solver.dt_s
         self.z0 = self.loop.z0
         self.fault: str | None = None
-        self.forces = ForceSteps(sensor, force, self.dt, period.steps, self.scenario.static_interface_force_n)
-        self._row: tuple[float, ...] = NO_ROW
+        self.forces = forces
+        self._row: tuple[float, ...] = self._idle_row()
         self.spoiled_trials = 0  # trials the host spoiled (a stale sensor, a starved host): against max_repeats
         self.health = health
         steps = self.scenario.trial_steps
@@ -199,17 +207,25 @@ class RthsTask:
             spoiled, cause = self._starved(late, cycles), "starved"
         if spoiled is not None:
             self._spoil(spoiled, cause)
-            self._row = (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
+            self._row = self._idle_row()
             return self._hold()
         probing = driver.phase == "touch-off"
-        zad = driver.cycle(pose[2] * 1e-3, forces, cycles, ready)
+        zad = driver.cycle(self._measured(pose), forces, cycles, ready)
         if probing and driver.phase != "touch-off" and driver.touch_off is not None:
             log.info(describe(driver.touch_off.summary()))
         if driver.fault is not None and self.fault is None:  # a touch-off refused
             self.fault = driver.fault
         row = driver.row
-        self._row = row if row is not None else (PHASE_CODES[driver.phase], driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
+        self._row = row if row is not None else self._idle_row()
         return self._correction(zad)
+
+    def _measured(self, pose: tuple[float, ...]) -> float:
+        """The interface's measured position from RIst (mm): its Z, in m."""
+        return pose[2] * 1e-3
+
+    def _idle_row(self) -> tuple[float, ...]:
+        """The record row of a cycle outside a trial (its physics columns NaN)."""
+        return (PHASE_CODES[self.driver.phase], self.driver.trial, -1, NAN, NAN, NAN, NAN, NAN)
 
     def _hold(self) -> tuple[float, ...]:
         return self._correction(self.driver.command)

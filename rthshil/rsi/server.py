@@ -121,7 +121,9 @@ class RsiServer(asyncio.DatagramProtocol):
         self.encoder = SenEncoder(config)
         self.counters = Counters()
         self.latency = Histogram(100_000)  # reply latency, 1 us bins up to 100 ms
-        self.ring = RowRing(ring_capacity)  # record rows, drained by the housekeeping side
+        # record rows, drained by the housekeeping side: ipoc, t_s, the task's row, latency, flags
+        # (a multi-axis task's row has five columns per axis)
+        self.ring = RowRing(ring_capacity, columns=4 + len(task.record_row()))
         self.first_error: str | None = None
         self.freeze_gc = freeze_gc
         self.gc_frozen = False

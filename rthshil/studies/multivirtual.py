@@ -18,38 +18,12 @@ import numpy as np
 
 from ..control.multiaxis import MultiAxisLoop
 from ..control.multirecord import MultiAxisRecord
+from ..control.trials import TrialDriver, TrialResult
 from ..model.multireference import MultiAxisReference, multi_axis_reference
 from ..model.multiscenario import MultiAxisScenario
-from ..model.specimen3d import make_multi_specimen
 from ..transfer.actuators import LimitViolation
 from ..transfer.multiplant import MultiAxisPlant
 from ..transfer.settings import TransferSettings
-
-
-def _per_axis(axes: tuple[str, ...], values) -> dict[str, float]:
-    return {a: float(v) for a, v in zip(axes, values)}
-
-
-def trial_figures(trial: int, rec: MultiAxisRecord, loop: MultiAxisLoop, learned: bool, reason: str | None,
-                  reference: MultiAxisReference | None) -> dict:
-    """One trial's figures: over all axes and per axis (SI: m, rad, N, N m)."""
-    axes, c = rec.axes, rec.cycles_done
-    completed = c == loop.cycles
-    moved = rec.moved()
-    stable = reason is None and completed and bool(np.all(np.isfinite(moved)))
-    out = {"trial": trial, "e_rms_rel": rec.e_rms_rel(), "e_rms_rel_axes": rec.e_rms_rel_axes(),
-           "e_max_axes": _per_axis(axes, rec.e_max()) if c else None,
-           "npc_max_force_axes": _per_axis(axes, rec.npc_max_force()),
-           "npc_energy_j_axes": _per_axis(axes, rec.npc_energy(loop.dt)),
-           "max_abs_deviation_axes": _per_axis(axes, moved), "completed": completed, "learned": learned,
-           "stable": stable, "reason": reason, "commands_clipped": rec.command_clipped,
-           "nonfinite_measurements": rec.faults, "simulated_s": rec.steps_done * loop.dt}
-    if reference is not None and c:
-        idx = np.clip(np.arange(c) * rec.every, 0, max(rec.steps_done - 1, 0))
-        f = reference.rms_against(rec.z_meas[:c], rec.force_ad[idx])
-        out["z_meas_vs_ref_rms_axes"] = _per_axis(axes, f["z"])
-        out["force_vs_ref_rms_axes"] = _per_axis(axes, f["force"])
-    return out
 
 
 @dataclass
@@ -57,7 +31,7 @@ class MultiAxisCampaign:
     scenario: str
     axes: tuple[str, ...]
     transfer: TransferSettings
-    trials: list[dict]
+    trials: list[TrialResult]
     last: MultiAxisRecord
     simulated_s: float
     wall_s: float
@@ -71,7 +45,7 @@ class MultiAxisCampaign:
     def as_dict(self) -> dict:
         return {"scenario": self.scenario, "axes": list(self.axes), "actuator": self.transfer.actuator,
                 "pre_delay_ms": self.transfer.pre_delay_s * 1e3, "post_delay_ms": self.transfer.post_delay_s * 1e3,
-                "ilc_coupling": self.ilc_coupling, "mimo": self.mimo, "trials": self.trials,
+                "ilc_coupling": self.ilc_coupling, "mimo": self.mimo, "trials": [t.as_dict() for t in self.trials],
                 "diverged": self.diverged, "fault": self.fault, "actuator_limit_violations": self.limit_violations,
                 "simulated_s": self.simulated_s, "wall_s": self.wall_s, **self.extra}
 
@@ -84,64 +58,53 @@ class MultiAxisExperiment:
         self.transfer = transfer
         self.loop = MultiAxisLoop(scenario)
         self.dt = scenario.solver.dt_s
-        self.plant = MultiAxisPlant(transfer, self.dt, self.loop.z0, make_multi_specimen(scenario),
-                                    scenario.solver.command_every)
+        self.plant = MultiAxisPlant(transfer, scenario, scenario.solver.command_every)
         self.divergence_limit = divergence_limit
         self.fault: str | None = None
 
-    def run_trial(self) -> tuple[MultiAxisRecord, str | None]:
-        loop, plant, every = self.loop, self.plant, self.scenario.solver.command_every
+    def run_trial(self, driver: TrialDriver) -> MultiAxisRecord:
+        """The driver's next trial against the reset plant, from rest at the start."""
+        plant, every = self.plant, self.scenario.solver.command_every
         plant.reset()
-        loop.start_trial(plant.measured(0.0))
-        zad = loop.cycle(plant.measured(0.0), ())
+        zad = driver.cycle(plant.measured(0.0), ())
         plant.command(0.0, zad)
-        reason = None
-        while not loop.finished:
-            forces = []
+        forces: list[np.ndarray] = []
+        while driver.phase == "trial":
+            forces.clear()
             try:
                 for _ in range(every):
                     forces.append(plant.force)
                     plant.step()
-            except LimitViolation as exc:
-                reason = self.fault = str(exc)
+            except LimitViolation as exc:  # the actuator cannot go there: end the trial, say why
+                self.fault = str(exc)
+                driver.abort_trial(self.fault)
                 break
-            zad = loop.cycle(plant.measured(plant.t), forces)
-            if not np.all(np.abs(loop.numerical.z - loop.z0) <= self.divergence_limit):
-                reason = f"diverged: the numerical model left +-{self.divergence_limit:g} of its start"
-                break
+            zad = driver.cycle(plant.measured(plant.t), forces)
             plant.command(plant.t, zad)
-        return loop.record, reason
+        assert isinstance(driver.last_record, MultiAxisRecord)
+        return driver.last_record
 
     def run(self, trials: int, reference: MultiAxisReference | None = None,
-            progress: Callable[[dict], None] | None = None,
-            on_trial: Callable[[dict, MultiAxisRecord], None] | None = None) -> MultiAxisCampaign:
-        if trials < 1:
-            raise ValueError(f"a campaign needs at least 1 trial, got {trials}")
+            progress: Callable[[TrialResult], None] | None = None,
+            on_trial: Callable[[TrialResult, MultiAxisRecord], None] | None = None) -> MultiAxisCampaign:
         t_wall = time.perf_counter()
-        results: list[dict] = []
+        driver = TrialDriver(self.loop, trials, divergence_limit_m=self.divergence_limit, reference=reference)
         steps = 0
         rec = self.loop.record
-        for j in range(1, trials + 1):
-            rec, reason = self.run_trial()
+        while not driver.finished:
+            rec = self.run_trial(driver)
             steps += rec.steps_done
-            if reason is None:
-                learned = self.loop.learnable(rec) and self.scenario.ilc.enabled
-                self.loop.end_trial()
-            else:
-                learned = False
-                self.loop.abort_trial()
-            result = trial_figures(j, rec, self.loop, learned, reason, reference)
-            results.append(result)
+            result = driver.results[-1]
             if on_trial is not None:
                 on_trial(result, rec)
             if progress is not None:
                 progress(result)
-            if not result["stable"]:
+            if not result.stable:
                 break
         mimo = self.loop.mimo
-        return MultiAxisCampaign(self.scenario.name, self.scenario.axes, self.transfer, results, rec,
+        return MultiAxisCampaign(self.scenario.name, self.scenario.axes, self.transfer, list(driver.results), rec,
                                  steps * self.dt, time.perf_counter() - t_wall,
-                                 any(not r["stable"] for r in results), self.fault, self.plant.limit_violations,
+                                 any(not r.stable for r in driver.results), self.fault, self.plant.limit_violations,
                                  None if mimo is None or mimo.loop is None else mimo.loop.summary(),
                                  self.scenario.ilc_coupling)
 
@@ -152,7 +115,8 @@ def run_multi_axis_campaign(scenario: MultiAxisScenario, transfer: TransferSetti
     return MultiAxisExperiment(scenario, transfer).run(trials, reference, progress, on_trial)
 
 
-def convergence(trials: list[dict]) -> dict[str, float]:
+def convergence(trials: list[TrialResult]) -> dict[str, float]:
     """The first trial's error over the last's, per axis (how far the ILC brought it down)."""
-    first, last = trials[0]["e_rms_rel_axes"], trials[-1]["e_rms_rel_axes"]
+    first, last = trials[0].e_rms_rel_axes, trials[-1].e_rms_rel_axes
+    assert first is not None and last is not None
     return {a: (first[a] / last[a] if last[a] > 0 else math.inf) for a in first}

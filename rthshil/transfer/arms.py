@@ -181,6 +181,7 @@ class ArmActuator(InterfaceMotion):
         self._k = 0
         self._z = z0
         self._v = 0.0
+        self.flange_velocity = pin.Motion.Zero()
         self.flange = self._p_start.copy()
         self.flange_rotation = self._r_start.copy()
         self._ik_age = 4  # the IK's first step takes a fresh Jacobian, not the last trial's inverse
@@ -267,7 +268,8 @@ class ArmActuator(InterfaceMotion):
         self.flange = pose.translation.copy()
         self.flange_rotation = pose.rotation.copy()
         self._z = float(self.flange[2]) + self.z_offset
-        self._v = float(pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear[2])
+        self.flange_velocity = pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED)  # linear m/s, angular rad/s
+        self._v = float(self.flange_velocity.linear[2])
 
     def _fold(self, dt: float) -> np.ndarray:
         """The independent model's step as one (2, 5) matrix on [q; qd; r0; q_ref; qdd_ref]."""

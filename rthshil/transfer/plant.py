@@ -176,6 +176,25 @@ class CartesianMotion:
             return float(d[0]), float(d[1]), float(d[2]), a, b, c
         return tuple(a.position for a in self.axes_models)
 
+    def velocities(self) -> np.ndarray:
+        """The flange's velocity on its six axes: translation (m/s), and the rates of A, B, C
+        (rad/s: the angular velocity about the Base's z, y, x, as small turns add)."""
+        if self.arm is not None:
+            v = self.arm.flange_velocity
+            w = v.angular
+            return np.array([*v.linear, w[2], w[1], w[0]])
+        return np.array([m.velocity for m in self.axes_models])
+
+    def actual_turn(self) -> tuple[float, float, float]:
+        """The flange's actual turn from its start orientation, A, B, C (rad; KUKA's angles about
+        the Base's axes), whether a turn was asked or not (an arm holding its orientation by
+        inverse kinematics holds it only so well)."""
+        if self.arm is not None:
+            turn = self.arm.flange_rotation @ self.arm.pose_start.rotation.T
+            a, b, c = (math.radians(v) for v in kuka_abc_deg(turn))
+            return a, b, c
+        return self.axes_models[3].position, self.axes_models[4].position, self.axes_models[5].position
+
     @property
     def interface_height_m(self) -> float:
         if self.arm is not None:

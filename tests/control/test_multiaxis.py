@@ -35,8 +35,8 @@ def test_one_axis_is_the_one_axis_loop():
     a = run_campaign(one, transfer, 3, with_reference=False)
     b = MultiAxisExperiment(multi, TransferSettings.of_defaults(multi.transfer)).run(3)
     for ta, tb in zip(a.trials, b.trials):
-        assert tb["e_rms_rel"] == pytest.approx(ta.e_rms_rel, rel=1e-9)
-        assert tb["e_rms_rel_axes"]["z"] == pytest.approx(ta.e_rms_rel, rel=1e-9)
+        assert tb.e_rms_rel == pytest.approx(ta.e_rms_rel, rel=1e-9)
+        assert tb.e_rms_rel_axes["z"] == pytest.approx(ta.e_rms_rel, rel=1e-9)
     np.testing.assert_allclose(b.last.z_meas[:, 0], a.last.z_meas, rtol=0, atol=1e-12)
 
 
@@ -60,17 +60,17 @@ def three_axes():
 
 def test_decentralised_ilc_converges_on_every_axis(three_axes):
     dec, _ = three_axes
-    assert all(t["stable"] and t["learned"] for t in dec.trials)
+    assert all(t.stable and t.learned for t in dec.trials)
     for axis, ratio in convergence(dec.trials).items():
         assert ratio >= 10.0, (axis, ratio)
     last = dec.trials[-1]
     # and the run follows its reference: the measured interface within 0.1 mm on every axis
-    assert max(last["z_meas_vs_ref_rms_axes"].values()) < 1e-4
-    assert set(last["e_rms_rel_axes"]) == {"x", "y", "z"}
+    assert max(last.axes[a]["z_meas_vs_ref_rms"] for a in "xyz") < 1e-4
+    assert set(last.e_rms_rel_axes) == {"x", "y", "z"}
 
 
 def test_mimo_is_at_least_as_good_as_decentralised(three_axes):
     dec, mimo = three_axes
     assert mimo.mimo is not None and mimo.mimo["delay_ms"][0] > 0
     for axis in ("x", "y", "z"):
-        assert mimo.trials[-1]["e_rms_rel_axes"][axis] <= 1.02 * dec.trials[-1]["e_rms_rel_axes"][axis]
+        assert mimo.trials[-1].e_rms_rel_axes[axis] <= 1.02 * dec.trials[-1].e_rms_rel_axes[axis]

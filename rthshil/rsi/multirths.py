@@ -1,0 +1,92 @@
+"""``rths`` over several axes: the multi-axis hybrid experiment over RSI (Cartesian corrections).
+
+:class:`MultiAxisRthsTask` is the ``rths`` task (:class:`~rthshil.rsi.rths.RthsTask`: its trial
+driver, host-health rules, operator actions and summary) with the interface in the scenario's
+axes (:class:`~rthshil.model.multiscenario.MultiAxisScenario`):
+
+* measured: RIst on each axis (X, Y, Z mm; A, B, C deg, as offsets from the first pose seen), in
+  SI (m, rad);
+* the force of each 1 ms step on each axis from the sensor's six-axis wrench
+  (:class:`~rthshil.rsi.axesforces.AxesForceChannel`: tool frame, the tool's weight removed, the
+  Base's axes by the reported orientation);
+* the correction: ``RKorr`` X, Y, Z (mm) and A, B, C (deg), the scenario's axes from its command,
+  every other axis zero. The server bounds each against its limit and what the robot reports.
+
+Every correction an axis needs must be in the Ethernet configuration (:attr:`needs`): the server
+refuses to start otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..control.multiaxis import MultiAxisLoop
+from ..control.trials import PHASE_CODES
+from ..model.axes import AXES, TO_BOUNDARY
+from ..model.multireference import MultiAxisReference
+from ..model.multiscenario import MultiAxisScenario
+from ..model.period import DEFAULT_PERIOD, CommandPeriod
+from .axesforces import AxesForceChannel
+from .forces import ForceSteps
+from .forcesource import ForceSource
+from .rths import RthsTask
+from .settings import ForceChannel, TrialHealth
+
+RKORR = {"x": "RKorr.X", "y": "RKorr.Y", "z": "RKorr.Z", "a": "RKorr.A", "b": "RKorr.B", "c": "RKorr.C"}
+
+
+def at_period(scenario: MultiAxisScenario, period: CommandPeriod) -> MultiAxisScenario:
+    """The scenario with its command period the robot's cycle (the integrator keeps its step)."""
+    every = CommandPeriod(period.cycle_s, scenario.solver.dt_s).steps
+    if every == scenario.solver.command_every:
+        return scenario
+    return replace(scenario, solver=replace(scenario.solver, command_every=every))
+
+
+class MultiAxisRthsTask(RthsTask):
+    """Trials of the multi-axis loop over RSI, the force on every axis from a six-axis sensor."""
+
+    def __init__(self, scenario: MultiAxisScenario, sensor: ForceSource, trials: int = 20, settle_s: float = 1.0,
+                 return_s: float = 2.0, force: ForceChannel = ForceChannel(), command_limit_m: float = 0.05,
+                 command_limit_rad: float = math.radians(5.0), period: CommandPeriod = DEFAULT_PERIOD,
+                 health: TrialHealth = TrialHealth(), reference: MultiAxisReference | None = None):
+        self.space, self.arm = "cartesian", ""
+        self.axis = None
+        self.needs = tuple(RKORR[a] for a in scenario.axes)
+        self.period = period
+        self.scenario = at_period(scenario, period)  # type: ignore[assignment]
+        self.sensor = sensor
+        self.force = force
+        self.axes = scenario.axes
+        self._pose_index = [AXES.index(a) for a in self.axes]
+        self._to_si = np.array([1.0 / TO_BOUNDARY[a] for a in self.axes])
+        self.loop = MultiAxisLoop(self.scenario, command_limit_m, command_limit_rad)  # type: ignore[assignment]
+        self.channel = AxesForceChannel(self.axes, tuple(self.scenario.static_interface_force_n.tolist()), force)
+        forces = ForceSteps(sensor, self.channel, self.scenario.solver.dt_s, period.steps,
+                            self.scenario.static_interface_force_n.copy())
+        self._campaign(trials, settle_s, return_s, max(command_limit_m, command_limit_rad), health, False, reference,
+                       forces)
+
+    def _measured(self, pose: tuple[float, ...]) -> np.ndarray:
+        """RIst on the scenario's axes, in SI (m, rad)."""
+        return np.array([pose[i] for i in self._pose_index]) * self._to_si
+
+    def _idle_row(self) -> tuple[float, ...]:
+        return (PHASE_CODES[self.driver.phase], self.driver.trial, -1, *([math.nan] * (5 * len(self.axes))))
+
+    def _correction(self, zad) -> tuple[float, ...]:
+        """The command per axis as RKorr (mm, deg), the other axes zero."""
+        out = [0.0] * 6
+        for j, i in enumerate(self._pose_index):
+            out[i] = float(zad[j] - self.z0[j]) / self._to_si[j]
+        return tuple(out)
+
+    def summary(self) -> dict:
+        out = super().summary()
+        out["axes"] = list(self.axes)
+        mimo = self.loop.mimo  # type: ignore[union-attr]
+        out["mimo"] = None if mimo is None or mimo.loop is None else mimo.loop.summary()
+        return out
