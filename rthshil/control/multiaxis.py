@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from ..model.axes import is_rotation
-from ..model.multinumerical import MultiNumericalSubstructure
+from ..model.multinumerical import make_multi_numerical
 from ..model.multiscenario import MultiAxisScenario
 from .compensators import NoCompensation, make_compensator
 from .ilc import IterativeLearningController
@@ -44,7 +44,7 @@ class MultiAxisLoop:
         self.scenario = scenario
         self.axes = scenario.axes
         self.n = scenario.n
-        self.numerical = MultiNumericalSubstructure(scenario, method)
+        self.numerical = make_multi_numerical(scenario, method)
         self.dt = scenario.solver.dt_s
         self.every = scenario.solver.command_every
         period = scenario.solver.command_period_s
@@ -69,7 +69,7 @@ class MultiAxisLoop:
         return MultiAxisRecord(self.axes, np.arange(s) * self.dt, z((s, n)), z((s, n)), z((s, n)), z((s, n)),
                                z((s, n)), np.arange(c) * self.scenario.solver.command_period_s, z((c, n)),
                                nan(c, n), nan(c, n), nan(c, n), delta, self.z0.copy(), self.force_static.copy(),
-                               self.every)
+                               self.every, observed=z((c, len(self.numerical.observed))))
 
     @property
     def open(self) -> bool:
@@ -129,6 +129,7 @@ class MultiAxisLoop:
             k_new = min(num.k // self.every, self.cycles - 1)
             for j in range(k, k_new):  # cycles a catch-up skipped: their z from the steps
                 rec.z_cycle[j] = rec.z[j * self.every]
+                rec.observed[j] = np.nan
             k = k_new
         self._zmeas_prev = z_meas
         z = num.z.copy()
@@ -151,6 +152,7 @@ class MultiAxisLoop:
                 zad = np.where(nonfinite, self._zad_sent, zad)
             zad = np.clip(zad, lo, hi)
         rec.z_cycle[k], rec.z_meas[k], rec.e_track[k], rec.z_command[k] = z, z_meas, e, zad
+        rec.observed[k] = num.observed
         rec.cycles_done = k + 1
         self._u_sent = zad - self.z0
         self._zad_sent = zad

@@ -9,7 +9,7 @@ per axis, named by axis: ``x_m``, ``xad_m``, ``x_meas_m``, ``fx_meas_n``, ``fx_d
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,6 +34,7 @@ class MultiAxisRecord:
     z0: np.ndarray  # (n,): the start
     force_start: np.ndarray  # (n,)
     every: int = 4
+    observed: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (cycles, m): the numerical's other outputs
     cycles_done: int = 0
     steps_done: int = 0
     command_clipped: int = 0

@@ -35,6 +35,7 @@ async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: Transfe
                                   health: TrialHealth = TrialHealth(), with_reference: bool = True,
                                   monitor: Callable[[RsiServer, Emulator], Listener] | None = None) -> LoopbackResult:
     """Trials of a multi-axis ``scenario`` on the emulated ``transfer`` system at the RSI ``period``."""
+    scenario = transfer.applied_to(scenario)
     lab = EmulatedLab(transfer, period, "cartesian", timeout)
     force = ForceChannel(fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
     sc = at_period(scenario, period)

@@ -20,6 +20,7 @@ import numpy as np
 
 from .coupled import CoupledSpecimenSettings
 from .groundmotion import GroundMotion
+from .newmark import NewmarkStepper
 
 DATA = Path(__file__).parent / "marths"
 DT_S = 1.0 / 1024.0
@@ -77,26 +78,15 @@ class ReferenceResponse:
 
 def reference_response(record: GroundMotion, frame: Frame | None = None, dt: float = DT_S) -> ReferenceResponse:
     """The whole frame under ``record`` (already scaled), Newmark's average acceleration at ``dt``."""
-    from scipy.linalg import cho_factor, cho_solve
-
     fr = frame or load_frame()
-    k, m, c, r = fr.stiffness, fr.mass, fr.damping, fr.influence
     t = np.arange(0.0, record.duration_s + 0.5 * dt, dt)
     ag = record.at(t)
-    n = fr.dofs
-    a0, a1 = 4.0 / dt**2, 2.0 / dt
-    factor = cho_factor(k + a0 * m + a1 * c)
-    u, v, a = np.zeros(n), np.zeros(n), np.zeros(n)
-    mr = m @ r
-    out = np.empty((n, len(t)))
-    out[:, 0] = u
+    stepper = NewmarkStepper(fr.stiffness, fr.damping, fr.mass, dt)
+    mr = fr.mass @ fr.influence
+    out = np.empty((fr.dofs, len(t)))
+    out[:, 0] = stepper.u
     for i in range(1, len(t)):
-        p = -mr * ag[i] + m @ (a0 * u + (4.0 / dt) * v + a) + c @ (a1 * u + v)
-        u1 = cho_solve(factor, p)
-        v1 = a1 * (u1 - u) - v
-        a = a0 * (u1 - u) - (4.0 / dt) * v - a
-        u, v = u1, v1
-        out[:, i] = u
+        out[:, i] = stepper.step(-mr * ag[i])
     floors = out[[d - 1 for d in FLOOR_DOFS]]
     return ReferenceResponse(t, out[INTERFACE_X - 1], -out[INTERFACE_THETA - 1], floors)
 

@@ -11,6 +11,8 @@ steps it: state ``[p, p']``, prescribed input ``[b, b']``, held input ``[1, F'ad
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
 from .integrators import LinearStepper
@@ -69,7 +71,11 @@ def state_space(scenario: MultiAxisScenario) -> tuple[np.ndarray, np.ndarray, np
 
 def interface_receptance(scenario: MultiAxisScenario, freqs_hz: np.ndarray) -> np.ndarray:
     """``H(f) = (K - w^2 M + j w C)^-1`` (m/N per axis pair): the interface's motion per force,
-    shape (len(f), n, n)."""
+    shape (len(f), n, n); of the frame's joint for ``numerical.model = "frame"``."""
+    if scenario.numerical.model == "frame":
+        from .marthsnumerical import frame_receptance
+
+        return frame_receptance(scenario, freqs_hz)
     m, c, k = scenario.matrices()
     w = 2.0 * np.pi * np.asarray(freqs_hz, dtype=float)
     return np.linalg.inv(k[None] - (w * w)[:, None, None] * m[None] + 1j * w[:, None, None] * c[None])
@@ -109,6 +115,11 @@ class MultiNumericalSubstructure:
     def zdot(self) -> np.ndarray:
         return self._state[self.n:]
 
+    @property
+    def observed(self) -> np.ndarray:
+        """What a run records beside the interface: nothing for the interface body."""
+        return np.zeros(0)
+
     def step(self, force_ad: np.ndarray) -> None:
         """Advance one step with the interface forces ``force_ad`` (N, N m) held over it."""
         k = self.k
@@ -116,3 +127,32 @@ class MultiNumericalSubstructure:
             raise IndexError("the trial is over: reset() before stepping again")
         self._state = self._phi @ self._state + self._forcing[k] + self._h_one + self._h_force @ force_ad
         self.k = k + 1
+
+
+class MultiNumerical(Protocol):
+    """A multi-axis numerical substructure as the loop steps it."""
+
+    k: int
+
+    def reset(self) -> None: ...
+
+    @property
+    def z(self) -> np.ndarray: ...
+
+    @property
+    def zdot(self) -> np.ndarray: ...
+
+    @property
+    def observed(self) -> np.ndarray: ...
+
+    def step(self, force_ad: np.ndarray) -> None: ...
+
+
+def make_multi_numerical(scenario: MultiAxisScenario, method: str | None = None) -> MultiNumerical:
+    """The interface body (:class:`MultiNumericalSubstructure`), or the maRTHS frame less its
+    specimen (:class:`~rthshil.model.marthsnumerical.FrameSubstructure`)."""
+    if scenario.numerical.model == "frame":
+        from .marthsnumerical import FrameSubstructure
+
+        return FrameSubstructure(scenario)
+    return MultiNumericalSubstructure(scenario, method)

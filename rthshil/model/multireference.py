@@ -37,6 +37,9 @@ class MultiAxisReference:
 def multi_axis_reference(scenario: MultiAxisScenario, cycles: int | None = None) -> MultiAxisReference:
     from scipy.integrate import solve_ivp
 
+    cycles = cycles or scenario.trial_cycles + 1
+    if scenario.numerical.model == "frame":
+        return _frame_reference(scenario, np.arange(cycles) * scenario.solver.command_period_s)
     n = scenario.n
     m, c, k = scenario.matrices()
     minv = np.linalg.inv(m)
@@ -125,3 +128,29 @@ def multi_axis_reference(scenario: MultiAxisScenario, cycles: int | None = None)
     states = states[:, ::every][:, :cycles]
     p, v, y, yv = (states[i * n:(i + 1) * n].T for i in range(4))
     return MultiAxisReference(t_eval[: len(p)], p, interface_force(p, v, y, yv))
+
+
+def _frame_reference(scenario: MultiAxisScenario, t_eval: np.ndarray) -> MultiAxisReference:
+    """The frame less its specimen and the specimen as one model, Newmark at the solver's step."""
+    from .marthsnumerical import hybrid_partition
+    from .newmark import NewmarkStepper
+
+    fm = hybrid_partition(scenario)
+    spec = scenario.specimen.coupled
+    assert spec is not None
+    k2, c2, m2 = spec.matrices()
+    dt, every = scenario.solver.dt_s, scenario.solver.command_every
+    steps = (len(t_eval) - 1) * every
+    ag = scenario.excitation.ground_motion().at(np.arange(steps + 1) * dt)
+    stepper = NewmarkStepper(fm.stiffness, fm.damping, fm.mass, dt)
+    mr = fm.mass @ fm.influence
+    st = fm.selector.T
+    z = np.zeros((len(t_eval), 2))
+    force = np.zeros((len(t_eval), 2))
+    for i in range(1, steps + 1):
+        stepper.step(-mr * ag[i])
+        if i % every == 0:
+            j = i // every
+            x, v, a = st @ stepper.u, st @ stepper.v, st @ stepper.a
+            z[j], force[j] = x, k2 @ x + c2 @ v + m2 @ a
+    return MultiAxisReference(t_eval, z, force)

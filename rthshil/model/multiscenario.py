@@ -37,6 +37,7 @@ import numpy as np
 from ..base.config import ConfigError, from_mapping, load_toml
 from .axes import checked_axes, is_rotation
 from .coupled import CoupledSpecimenSettings, checked_matrix
+from .groundmotion import GroundMotion, load_ground_motion
 from .scenario import SolverSettings, SpecimenSettings
 from .settings import CompensatorSettings, IlcSettings, NpcSettings, TransferDefaults
 
@@ -78,20 +79,38 @@ class PerAxis:
 
 @dataclass(frozen=True)
 class MultiExcitation:
-    """The base's raised cosine on every axis: one trial is one period."""
+    """``kind = "base"``: the base's raised cosine on every axis (``amplitude`` per axis), one
+    trial one period. ``kind = "ground"``: a ground-acceleration ``record``
+    (:mod:`rthshil.model.groundmotion`) scaled by ``intensity``, one trial the record (or its
+    first ``duration_s``)."""
 
+    kind: Literal["base", "ground"] = "base"
     frequency_hz: float = 0.25
     amplitude: tuple[float, ...] = ()
+    record: str = "elcentro"
+    intensity: float = 0.4
+    duration_s: float | None = None
 
     @property
     def period_s(self) -> float:
-        return 1.0 / self.frequency_hz
+        if self.kind == "base":
+            return 1.0 / self.frequency_hz
+        if self.duration_s is not None:
+            return self.duration_s
+        return self.ground_motion().duration_s
+
+    def ground_motion(self) -> GroundMotion:
+        """The record, scaled."""
+        return load_ground_motion(self.record).scaled(self.intensity)
 
 
 @dataclass(frozen=True)
 class MultiNumerical:
-    """The interface body on a coupled spring and damper to the base (SI)."""
+    """``model = "body"``: the interface body on a coupled spring and damper to the base (SI).
+    ``model = "frame"``: the maRTHS benchmark's frame less its condensed specimen
+    (:mod:`rthshil.model.marthsnumerical`; its matrices are the benchmark's, none given here)."""
 
+    model: Literal["body", "frame"] = "body"
     mass_kg: float = 9.6187
     inertia_kg_m2: float = 0.0
     stiffness: tuple[tuple[float, ...], ...] = ()
@@ -129,18 +148,34 @@ class MultiAxisScenario:
         axes = checked_axes(self.axes, "axes")
         object.__setattr__(self, "axes", axes)
         n = len(axes)
-        if len(self.excitation.amplitude) != n:
-            raise ConfigError(f"excitation.amplitude needs one value per axis ({n}: {', '.join(axes)}), "
-                              f"got {len(self.excitation.amplitude)}")
-        if not self.excitation.frequency_hz > 0:
-            raise ConfigError(f"'excitation.frequency_hz' must be positive, got {self.excitation.frequency_hz}")
-        num = self.numerical
-        if not num.mass_kg > 0:
-            raise ConfigError(f"'numerical.mass_kg' must be positive, got {num.mass_kg}")
-        if any(is_rotation(a) for a in axes) and not num.inertia_kg_m2 > 0:
-            raise ConfigError("'numerical.inertia_kg_m2' must be positive when the interface turns")
-        for name, definite in (("stiffness", True), ("damping", False)):
-            checked_matrix(f"numerical.{name}", getattr(num, name), n, definite)
+        ex, num = self.excitation, self.numerical
+        if ex.kind == "base":
+            if len(ex.amplitude) != n:
+                raise ConfigError(f"excitation.amplitude needs one value per axis ({n}: {', '.join(axes)}), "
+                                  f"got {len(ex.amplitude)}")
+            if not ex.frequency_hz > 0:
+                raise ConfigError(f"'excitation.frequency_hz' must be positive, got {ex.frequency_hz}")
+        else:
+            if ex.duration_s is not None and not (math.isfinite(ex.duration_s) and ex.duration_s > 0):
+                raise ConfigError(f"'excitation.duration_s' must be positive, got {ex.duration_s}")
+            ex.ground_motion()  # the record exists and the intensity is a positive number
+        if num.model == "frame":
+            if axes != FRAME_AXES:
+                raise ConfigError(f"numerical.model = 'frame' drives the frame's joint in x and b (its rotation), "
+                                  f"got axes {list(axes)}")
+            if ex.kind != "ground":
+                raise ConfigError("numerical.model = 'frame' is excited by a ground motion: excitation.kind = 'ground'")
+            if self.specimen.model != "coupled":
+                raise ConfigError("numerical.model = 'frame' needs a coupled specimen over x and b")
+        else:
+            if ex.kind != "base":
+                raise ConfigError("a ground motion excites the frame: numerical.model = 'frame'")
+            if not num.mass_kg > 0:
+                raise ConfigError(f"'numerical.mass_kg' must be positive, got {num.mass_kg}")
+            if any(is_rotation(a) for a in axes) and not num.inertia_kg_m2 > 0:
+                raise ConfigError("'numerical.inertia_kg_m2' must be positive when the interface turns")
+            for name, definite in (("stiffness", True), ("damping", False)):
+                checked_matrix(f"numerical.{name}", getattr(num, name), n, definite)
         sp = self.specimen
         if sp.model == "contact" and any(is_rotation(a) for a in axes):
             raise ConfigError("specimen.model = 'contact' moves in translations only: drop a, b, c from axes "
@@ -215,7 +250,7 @@ class MultiAxisScenario:
         return x
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The numerical substructure's M, C, K over the axes."""
+        """The interface body's M, C, K over the axes (``numerical.model = "body"``)."""
         num = self.numerical
         m = np.diag([num.inertia_kg_m2 if is_rotation(a) else num.mass_kg for a in self.axes])
         return m, np.asarray(num.damping, dtype=float), np.asarray(num.stiffness, dtype=float)
@@ -228,7 +263,8 @@ def _coupled_z_mass(scenario: MultiAxisScenario) -> float:
     return float(m[scenario.z_index, scenario.z_index])
 
 
-MULTI_BUILTIN = ("kist-table1-3d",)
+FRAME_AXES = ("x", "b")
+MULTI_BUILTIN = ("kist-table1-3d", "marths-elcentro", "marths-kobe", "marths-morganhill")
 
 
 def is_multi_axis(name_or_path: str | Path) -> bool:

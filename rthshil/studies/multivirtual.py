@@ -54,6 +54,7 @@ class MultiAxisExperiment:
     """Trials of the multi-axis loop against the simulated plant."""
 
     def __init__(self, scenario: MultiAxisScenario, transfer: TransferSettings, divergence_limit: float = 0.05):
+        scenario = transfer.applied_to(scenario)  # a compensator's delay: this transfer system's round trip
         self.scenario = scenario
         self.transfer = transfer
         self.loop = MultiAxisLoop(scenario)

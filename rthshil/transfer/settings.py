@@ -9,11 +9,15 @@ virtual experiment, the loopback, sweeps and studies all take it as it is.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TypeVar
 
 from ..base.config import ConfigError
+from ..model.multiscenario import MultiAxisScenario
 from ..model.scenario import Scenario
 from ..model.settings import ControllerImperfections, TransferDefaults
 from .registry import ACTUATORS, actuator_kind
+
+S = TypeVar("S", Scenario, MultiAxisScenario)
 
 
 def _is_arm(name: str) -> bool:
@@ -69,7 +73,7 @@ class TransferSettings:
         """The delays on both sides together (s): what a compensator must make up for."""
         return self.pre_delay_s + self.post_delay_s
 
-    def applied_to(self, scenario: Scenario) -> Scenario:
+    def applied_to(self, scenario: S) -> S:
         """The scenario with what follows from this transfer system: a compensator whose delay the
         scenario leaves unset compensates this system's round trip."""
         comp = scenario.compensator
