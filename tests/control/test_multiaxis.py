@@ -21,7 +21,7 @@ def one_axis_as_multi() -> MultiAxisScenario:
     n = sc.numerical
     return MultiAxisScenario(
         name="kist-table1-z", axes=("z",), g=sc.g, kp=sc.kp,
-        excitation=MultiExcitation(sc.excitation.frequency_hz, (sc.excitation.amplitude_m,)),
+        excitation=MultiExcitation(frequency_hz=sc.excitation.frequency_hz, amplitude=(sc.excitation.amplitude_m,)),
         numerical=MultiNumerical(mass_kg=n.mass_kg, stiffness=((n.stiffness_n_per_m,),),
                                  damping=((n.damping_n_s_per_m,),), rest_length_m=n.rest_length_m),
         ilc=sc.ilc, npc=sc.npc, solver=sc.solver)
