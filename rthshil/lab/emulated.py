@@ -19,6 +19,7 @@ from typing import Callable
 import can
 
 from ftsensor import FTSensor, SimulatedSensor
+from ftsensor.simulated import default_calibration
 from rsi_emulator.emulator import Emulator, EmulatorSettings
 
 from ..model.period import CommandPeriod
@@ -54,8 +55,11 @@ class EmulatedLab:
     """The lab for one run: build it, make the task with :attr:`sensor`, then :meth:`run` it once."""
 
     def __init__(self, transfer: TransferSettings, period: CommandPeriod, space: str = "cartesian",
-                 timeout: int = 100, limits: Limits = Limits()):
+                 timeout: int = 100, limits: Limits = Limits(), sensor_range: tuple[float, float] | None = None):
+        """``sensor_range``: the simulated sensor's rated force (N) and torque (N m), when the
+        specimen needs more than the default sensor's 330 N and 30 N m."""
         self.transfer = transfer
+        self.sensor_range = sensor_range
         self.period = period
         self.limits = limits
         self.timeout = timeout
@@ -80,7 +84,8 @@ class EmulatedLab:
                                                   timeout=self.timeout, period=self.period, controller=c,
                                                   seed=c.seed + 1, loss=c.datagram_loss),
                        cell_scenario, status_stream=None)
-        sim = SimulatedSensor(self._dev_bus, wrench=emu.wrench)
+        calibration = None if self.sensor_range is None else default_calibration(*self.sensor_range)
+        sim = SimulatedSensor(self._dev_bus, wrench=emu.wrench, calibration=calibration)
         sim.start()
         emu_task: asyncio.Task | None = None
         runner: ServerRunner | None = None

@@ -12,11 +12,14 @@ from __future__ import annotations
 import time
 from typing import Callable
 
+import numpy as np
+
 from rsi_emulator.emulator import Emulator
 
 from ..control.multirecord import server_columns, server_formats
 from ..control.record import RecordWriter
-from ..model.multireference import multi_axis_reference
+from ..model.axes import is_rotation
+from ..model.multireference import MultiAxisReference, multi_axis_reference
 from ..model.multiscenario import MultiAxisScenario
 from ..model.period import DEFAULT_PERIOD, CommandPeriod
 from ..rsi.listener import Listener
@@ -28,6 +31,8 @@ from ..transfer.settings import TransferSettings
 from .emulated import EmulatedLab
 from .loopback import LOOPBACK_FORCE_FAULT_S, LoopbackFault, LoopbackResult, TrialMarks
 
+DEFAULT_RATING = (330.0, 30.0)  # N, N m: the simulated sensor's (ftsensor.simulated.default_calibration)
+
 
 async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: TransferSettings, trials: int = 20,
                                   period: CommandPeriod = DEFAULT_PERIOD, record: str | None = None,
@@ -36,10 +41,11 @@ async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: Transfe
                                   monitor: Callable[[RsiServer, Emulator], Listener] | None = None) -> LoopbackResult:
     """Trials of a multi-axis ``scenario`` on the emulated ``transfer`` system at the RSI ``period``."""
     scenario = transfer.applied_to(scenario)
-    lab = EmulatedLab(transfer, period, "cartesian", timeout)
-    force = ForceChannel(fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
     sc = at_period(scenario, period)
-    reference = multi_axis_reference(sc) if with_reference else None
+    reference = multi_axis_reference(sc)
+    lab = EmulatedLab(transfer, period, "cartesian", timeout, sensor_range=sensor_rating(reference))
+    force = ForceChannel(fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
+    reference = reference if with_reference else None
     task = MultiAxisRthsTask(scenario, lab.sensor, trials, settle_s, return_s, force, period=period, health=health,
                              reference=reference)
     marks: list[TrialMarks] = []
@@ -71,6 +77,19 @@ async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: Transfe
         extra={"uncommanded_axes": uncommanded(scenario.axes, emu_summary.get("max_offset"))})
     return LoopbackResult(campaign, marks[0].late, marks[0].p99_us, run.server_summary, emu_summary,
                           run.sensor_summary, period.cycle_ms)
+
+
+def sensor_rating(reference: MultiAxisReference) -> tuple[float, float] | None:
+    """The emulated sensor's rated force and torque for a specimen: twice the reference's peak
+    interface force and moment, never less than the default sensor's (330 N, 30 N m); None when the
+    default sensor is enough. A real cell needs a sensor (and an arm) rated for as much."""
+    f = np.abs(reference.force)
+    rot = np.array([is_rotation(a) for a in reference.axes]) if reference.axes else np.zeros(f.shape[1], bool)
+    force = 2.0 * float(np.max(f[:, ~rot], initial=0.0))
+    torque = 2.0 * float(np.max(f[:, rot], initial=0.0))
+    if force <= DEFAULT_RATING[0] and torque <= DEFAULT_RATING[1]:
+        return None
+    return max(force, DEFAULT_RATING[0]), max(torque, DEFAULT_RATING[1])
 
 
 def uncommanded(axes: tuple[str, ...], max_offset: dict | None) -> dict[str, float] | None:

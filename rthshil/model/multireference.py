@@ -24,6 +24,7 @@ class MultiAxisReference:
     t: np.ndarray  # command instants (s)
     z: np.ndarray  # (cycles, n): the interface's position
     force: np.ndarray  # (cycles, n): the interface force
+    axes: tuple[str, ...] = ()
 
     def rms_against(self, z_meas: np.ndarray, force: np.ndarray) -> dict[str, np.ndarray]:
         """RMS of a trial's measured position and force against this reference, per axis."""
@@ -75,7 +76,7 @@ def multi_axis_reference(scenario: MultiAxisScenario, cycles: int | None = None)
         p, v = sol.y[:n].T, sol.y[n:].T
         acc = np.array([rhs(t, s)[n:] for t, s in zip(sol.t, sol.y.T)])
         force = (p - z0) @ ks.T + v @ cs.T + acc @ ms.T + static
-        return MultiAxisReference(sol.t, p, force)
+        return MultiAxisReference(sol.t, p, force, scenario.axes)
 
     s = sp.contact
     iz = scenario.z_index
@@ -127,7 +128,7 @@ def multi_axis_reference(scenario: MultiAxisScenario, cycles: int | None = None)
     every = scenario.solver.command_every
     states = states[:, ::every][:, :cycles]
     p, v, y, yv = (states[i * n:(i + 1) * n].T for i in range(4))
-    return MultiAxisReference(t_eval[: len(p)], p, interface_force(p, v, y, yv))
+    return MultiAxisReference(t_eval[: len(p)], p, interface_force(p, v, y, yv), scenario.axes)
 
 
 def _frame_reference(scenario: MultiAxisScenario, t_eval: np.ndarray) -> MultiAxisReference:
@@ -153,4 +154,4 @@ def _frame_reference(scenario: MultiAxisScenario, t_eval: np.ndarray) -> MultiAx
             j = i // every
             x, v, a = st @ stepper.u, st @ stepper.v, st @ stepper.a
             z[j], force[j] = x, k2 @ x + c2 @ v + m2 @ a
-    return MultiAxisReference(t_eval, z, force)
+    return MultiAxisReference(t_eval, z, force, scenario.axes)

@@ -29,6 +29,7 @@ from ..model.axes import AXES, TO_BOUNDARY
 from ..model.multireference import MultiAxisReference
 from ..model.multiscenario import MultiAxisScenario
 from ..model.period import DEFAULT_PERIOD, CommandPeriod
+from ..model.rotations import abc_rotation, kuka_abc_deg
 from .axesforces import AxesForceChannel
 from .forces import ForceSteps
 from .forcesource import ForceSource
@@ -63,6 +64,8 @@ class MultiAxisRthsTask(RthsTask):
         self.axes = scenario.axes
         self._pose_index = [AXES.index(a) for a in self.axes]
         self._to_si = np.array([1.0 / TO_BOUNDARY[a] for a in self.axes])
+        self._turns = [(j, i) for j, i in enumerate(self._pose_index) if i >= 3]  # the rotation axes
+        self._r_first: np.ndarray | None = None
         self.loop = MultiAxisLoop(self.scenario, command_limit_m, command_limit_rad)  # type: ignore[assignment]
         self.channel = AxesForceChannel(self.axes, tuple(self.scenario.static_interface_force_n.tolist()), force)
         forces = ForceSteps(sensor, self.channel, self.scenario.solver.dt_s, period.steps,
@@ -71,8 +74,19 @@ class MultiAxisRthsTask(RthsTask):
                        forces)
 
     def _measured(self, pose: tuple[float, ...]) -> np.ndarray:
-        """RIst on the scenario's axes, in SI (m, rad)."""
-        return np.array([pose[i] for i in self._pose_index]) * self._to_si
+        """RIst on the scenario's axes, in SI (m, rad). A rotation axis is the turn of the tool's
+        orientation since the first pose seen, about the Base's axes (what RKorr A, B, C ask for:
+        KUKA's angles of ``R_now R_first^T``), not a difference of RIst's angles, which a start
+        pose such as A = -180, C = -180 would flip."""
+        out = np.array([pose[i] for i in self._pose_index]) * self._to_si
+        if self._turns:
+            r = abc_rotation(*(math.radians(v) for v in pose[3:6]))
+            if self._r_first is None:
+                self._r_first = r
+            turn = [math.radians(v) for v in kuka_abc_deg(r @ self._r_first.T)]
+            for j, i in self._turns:
+                out[j] = turn[i - 3]
+        return out
 
     def _idle_row(self) -> tuple[float, ...]:
         return (PHASE_CODES[self.driver.phase], self.driver.trial, -1, *([math.nan] * (5 * len(self.axes))))

@@ -26,11 +26,14 @@ LAG_MS = 200
 
 
 def _std(err: np.ndarray, ref: np.ndarray) -> float:
-    return 100.0 * float(np.std(err) / np.std(ref))
+    """NaN (null in the JSON) where the reference does not move (a record's quiet start)."""
+    s = float(np.std(ref))
+    return 100.0 * float(np.std(err)) / s if s > 0 else float("nan")
 
 
 def _peak(err: np.ndarray, ref: np.ndarray) -> float:
-    return 100.0 * float(np.max(np.abs(err)) / np.max(np.abs(ref)))
+    s = float(np.max(np.abs(ref)))
+    return 100.0 * float(np.max(np.abs(err))) / s if s > 0 else float("nan")
 
 
 def delay_ms(target: np.ndarray, measured: np.ndarray, period_s: float) -> float:
@@ -39,9 +42,12 @@ def delay_ms(target: np.ndarray, measured: np.ndarray, period_s: float) -> float
     fine = np.arange(0.0, t[-1], 0.001)
     a, b = np.interp(fine, t, target), np.interp(fine, t, measured)
     n = len(fine)
+    if n < 3 or not (np.std(a) > 0 and np.std(b) > 0):
+        return float("nan")  # nothing moved: no delay to find
     lags = range(min(LAG_MS, n - 2))
-    corr = [np.corrcoef(b[k:], a[: n - k])[0, 1] for k in lags]
-    return float(np.nanargmax(corr))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = np.array([np.corrcoef(b[k:], a[: n - k])[0, 1] for k in lags])
+    return float(np.nanargmax(corr)) if np.any(np.isfinite(corr)) else float("nan")
 
 
 def axis_criteria(target: np.ndarray, measured: np.ndarray, hybrid: np.ndarray, reference: np.ndarray,

@@ -57,3 +57,22 @@ def test_the_record_has_every_axis(runs):
         assert np.all(np.isfinite(trial[:, header.index(f"{axis}_meas_m")]))
     # the lateral axes really moved: the base's 10 mm and 6 mm raised cosines
     assert np.ptp(trial[:, header.index("x_meas_m")]) > 5e-3 and np.ptp(trial[:, header.index("y_meas_m")]) > 3e-3
+
+
+def test_marths_over_rsi_turns_the_flange_as_virtual_does():
+    """The frame's joint in x and b: RKorr X and B to the KR16, the moment from the six-axis sensor
+    (rated for the specimen), the turn read back from RIst's orientation."""
+    from rthshil.model.overrides import apply_overrides
+
+    sc = apply_overrides(load_multi_axis_scenario("marths-elcentro"),
+                         {"excitation.duration_s": 7.0, "ilc.enabled": False})
+    transfer = loopback_transfer(sc, "kr16", None, None, DEFAULT_PERIOD)
+    loop = asyncio.run(run_multi_axis_loopback(sc, transfer, 1, DEFAULT_PERIOD))
+    virtual = run_multi_axis_campaign(sc, transfer, 1, with_reference=False)
+    (first,) = [t for t in loop.campaign.trials if not t.repeated]
+    assert first.stable
+    for axis in ("x", "b"):
+        assert first.e_rms_rel_axes[axis] == pytest.approx(virtual.trials[0].e_rms_rel_axes[axis], rel=0.03)
+    still = loop.as_dict()["uncommanded_axes"]
+    assert set(still) == {"y_mm", "z_mm", "a_deg", "c_deg"}
+    assert max(still["y_mm"], still["z_mm"]) < 0.05 and max(still["a_deg"], still["c_deg"]) < 0.01
