@@ -29,6 +29,8 @@ def add_parser(sub) -> None:
     p.add_argument("--datagrams", type=count, default=2500, help="rsi: datagrams sent at 4 ms")
     p.add_argument("--monitor", action="store_true",
                    help="rsi: without and with the browser monitor attached and --pages pages open")
+    p.add_argument("--axes", type=int, choices=(6,),
+                   help="rsi: the rths hot path with one axis and with six, alternately (p99_ratio_six_to_one)")
     p.add_argument("--pages", type=count, default=2, help="rsi --monitor: pages watching (headless Chromium)")
     p.add_argument("--rounds", type=count, default=3, help="rsi --monitor: runs without and with, alternating")
     p.add_argument("--realtime-priority", type=number(int, 1, 99), metavar="N",
@@ -98,6 +100,11 @@ def run(args: argparse.Namespace) -> int:
         from ..bench.rsi import run_with_monitor
         if args.monitor:
             write_json(args.json, run_with_monitor(args.datagrams, args.pages, args.rounds, args.realtime_priority))
+            return 0
+        if args.axes is not None:
+            from ..bench.rsiaxes import run as bench_axes
+
+            write_json(args.json, bench_axes(args.datagrams, args.axes))
             return 0
         out = bench_rsi(args.datagrams)
         out.pop("rtt_server_ns")

@@ -35,7 +35,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     import asyncio
 
-    from ..model.scenario import load_scenario
+    from ..model.multiscenario import load_any_scenario
     from ..protocol.ethernet import load_ethernet_config
     from ..rsi.serve import ServeRun, check, serve
     from ..rsi.settings import load_serve_config
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     eth = load_ethernet_config(args.ethernet_config or (cfg.path(srv.ethernet_config) if srv.ethernet_config else None))
     host, port = parse_host_port(args.listen, eth.port, "--listen") if args.listen else (srv.listen, eth.port)
     plan = ServeRun(args.task, eth, host, port, args.robot or srv.robot,
-                    load_scenario(args.scenario or cfg.experiment.scenario) if args.task == "rths" else None,
+                    load_any_scenario(args.scenario or cfg.experiment.scenario) if args.task == "rths" else None,
                     args.trials, args.duration, args.record, args.can,
                     tuple(a.strip() for a in args.axes.split(",") if a.strip()) if args.axes else (), args.touch_off)
     check(cfg, plan)  # before the sensor is opened

@@ -58,18 +58,27 @@ class MultiAxisLoop:
         self.limit = np.array([command_limit_rad if is_rotation(a) else command_limit_m for a in self.axes])
         self.z0 = scenario.z0.copy()
         self.force_static = scenario.static_interface_force_n
+        self._z0 = self.z0.tolist()  # the per-cycle arithmetic runs in floats
+        self._lo, self._hi = (self.z0 - self.limit).tolist(), (self.z0 + self.limit).tolist()
         self.trial = 0
         self._open = False
+        self._observes = len(self.numerical.observed) > 0
         self.record = self._new_record()
 
     def _new_record(self) -> MultiAxisRecord:
         s, c, n = self.scenario.trial_steps, self.cycles, self.n
-        z, nan = np.zeros, (lambda *shape: np.full(shape, np.nan))
+        # the step arrays are views of one block (z, z', F', Fd, F'ad per step), the cycle arrays of
+        # another (z, z'meas, e_track, zad per cycle): one write per cycle fills them
+        steps = np.zeros((s, 5, n))
+        cycles = np.full((c, 4, n), np.nan)
+        cycles[:, 0] = 0.0
+        self._steps_block, self._cycles_block = steps, cycles
         delta = np.column_stack([i.delta for i in self.ilc])
-        return MultiAxisRecord(self.axes, np.arange(s) * self.dt, z((s, n)), z((s, n)), z((s, n)), z((s, n)),
-                               z((s, n)), np.arange(c) * self.scenario.solver.command_period_s, z((c, n)),
-                               nan(c, n), nan(c, n), nan(c, n), delta, self.z0.copy(), self.force_static.copy(),
-                               self.every, observed=z((c, len(self.numerical.observed))))
+        return MultiAxisRecord(self.axes, np.arange(s) * self.dt, steps[:, 0], steps[:, 1], steps[:, 2], steps[:, 3],
+                               steps[:, 4], np.arange(c) * self.scenario.solver.command_period_s, cycles[:, 0],
+                               cycles[:, 1], cycles[:, 2], cycles[:, 3], delta, self.z0.copy(),
+                               self.force_static.copy(), self.every,
+                               observed=np.zeros((c, len(self.numerical.observed))))
 
     @property
     def open(self) -> bool:
@@ -89,10 +98,10 @@ class MultiAxisLoop:
             comp.reset()
         self.record = self._new_record()
         self._zmeas_prev = self.z0.copy() if z_meas is None else np.asarray(z_meas, dtype=float).copy()
-        self._zdot_meas = np.zeros(self.n)
-        self._u_sent = np.zeros(self.n)
-        self._zad_sent = self.z0.copy()
-        self._force_ad = self.force_static.copy()
+        self._zdot_meas = [0.0] * self.n
+        self._u_sent = [0.0] * self.n
+        self._zad_sent = self._z0
+        self._force_ad = self.force_static.tolist()
         self._open = True
 
     def cycle(self, z_meas: np.ndarray, forces) -> np.ndarray:
@@ -104,59 +113,64 @@ class MultiAxisLoop:
         if k >= self.cycles:
             raise RuntimeError("the trial is over: end_trial() and start_trial()")
         z_meas = np.asarray(z_meas, dtype=float)
-        num, npcs, n = self.numerical, self.npc, self.n
+        num, npcs = self.numerical, self.npc
         zdm = self._zdot_meas
         f_ad = self._force_ad
-        i = rec.steps_done
+        i0 = i = rec.steps_done
         steps = 0
+        # per step in floats (a few axes: numpy's per-call cost would be most of it); the record's
+        # rows are written once per cycle
+        rows = []
+        last = len(rec.t_step)
         for f in forces:
-            if num.k >= len(rec.t_step):
+            if num.k >= last:
                 break  # a late final cycle: no steps beyond the trial
-            f = np.asarray(f, dtype=float)
-            zdot = num.zdot
-            fd = np.array([npcs[j].step(float(zdot[j]), float(zdm[j]), float(f[j]), float(f_ad[j]))
-                           for j in range(n)])
-            f_ad = f + fd
-            rec.z[i], rec.zdot[i] = num.z, zdot
-            rec.force_meas[i], rec.force_damping[i], rec.force_ad[i] = f, fd, f_ad
-            num.step(f_ad)
+            f = f.tolist() if isinstance(f, np.ndarray) else list(f)
+            zdot = num.zdot.tolist()
+            fd = [npc.step(v, vm, fm, fa) for npc, v, vm, fm, fa in zip(npcs, zdot, zdm, f, f_ad)]
+            f_ad = [a + b for a, b in zip(f, fd)]
+            rows.append((num.z.tolist(), zdot, f, fd, f_ad))
+            num.step(np.asarray(f_ad))
             i += 1
             steps += 1
+        if steps:
+            self._steps_block[i0:i] = rows
         rec.steps_done = i
         self._force_ad = f_ad
         if steps:
-            self._zdot_meas = (z_meas - self._zmeas_prev) / (steps * self.dt)
+            self._zdot_meas = ((z_meas - self._zmeas_prev) / (steps * self.dt)).tolist()
             k_new = min(num.k // self.every, self.cycles - 1)
             for j in range(k, k_new):  # cycles a catch-up skipped: their z from the steps
                 rec.z_cycle[j] = rec.z[j * self.every]
                 rec.observed[j] = np.nan
             k = k_new
         self._zmeas_prev = z_meas
-        z = num.z.copy()
-        e = z - z_meas
-        delta = rec.delta_ilc[k]
+        z = num.z.tolist()
+        zm = z_meas.tolist()
+        e = [a - b for a, b in zip(z, zm)]
+        delta = rec.delta_ilc[k].tolist()
         if self._compensate:
-            z0 = self.z0
-            target = z0 + np.array([c.command(float(z[j] - z0[j]), float(z_meas[j] - z0[j]), float(self._u_sent[j]))
-                                    for j, c in enumerate(self.compensators)])
+            z0 = self._z0
+            target = [z0[j] + c.command(z[j] - z0[j], zm[j] - z0[j], self._u_sent[j])
+                      for j, c in enumerate(self.compensators)]
         else:
             target = z
-        zad = target + delta + self.kp * e
-        lo, hi = self.z0 - self.limit, self.z0 + self.limit
-        bad = ~((zad >= lo) & (zad <= hi))  # NaN included
-        if bad.any():
+        kp = self.kp
+        zad = [t + d + kp * ee for t, d, ee in zip(target, delta, e)]
+        lo, hi = self._lo, self._hi
+        if not all(a <= x <= b for a, x, b in zip(lo, zad, hi)):  # out of bounds, or NaN
             rec.command_clipped += 1
-            nonfinite = ~np.isfinite(zad)
-            if nonfinite.any():  # hold the last command on that axis and count it
+            if not all(math.isfinite(x) for x in zad):  # hold the last command on that axis and count it
                 rec.faults += 1
-                zad = np.where(nonfinite, self._zad_sent, zad)
-            zad = np.clip(zad, lo, hi)
-        rec.z_cycle[k], rec.z_meas[k], rec.e_track[k], rec.z_command[k] = z, z_meas, e, zad
-        rec.observed[k] = num.observed
+                zad = [x if math.isfinite(x) else held for x, held in zip(zad, self._zad_sent)]
+            zad = [min(max(x, a), b) for a, x, b in zip(lo, zad, hi)]
+        self._cycles_block[k] = (z, zm, e, zad)
+        if self._observes:
+            rec.observed[k] = num.observed
         rec.cycles_done = k + 1
-        self._u_sent = zad - self.z0
+        self._u_sent = [x - a for x, a in zip(zad, self._z0)]
         self._zad_sent = zad
-        return zad
+        return np.array(zad)
 
     def learnable(self, rec: MultiAxisRecord) -> bool:
         """Complete, and every tracking error finite and within the command bound."""

@@ -97,7 +97,7 @@ class MultiNumericalSubstructure:
         self._forcing = self.stepper.prescribed_forcing(lambda t: np.column_stack(base_motion(scenario, t)), t0)
         phi = self.stepper.phi
         self._phi = np.asarray(phi.toarray() if self.stepper.sparse else phi)  # a few axes: dense
-        self._h_one = self.stepper.h_held[:, 0].copy()
+        self._forcing += self.stepper.h_held[:, 0]  # the constant input, folded into each step's forcing
         self._h_force = self.stepper.h_held[:, 1:].copy()
         self.initial_state = np.concatenate([scenario.z0, np.zeros(n)])
         self.reset()
@@ -125,7 +125,7 @@ class MultiNumericalSubstructure:
         k = self.k
         if k >= self._steps:
             raise IndexError("the trial is over: reset() before stepping again")
-        self._state = self._phi @ self._state + self._forcing[k] + self._h_one + self._h_force @ force_ad
+        self._state = self._phi @ self._state + self._forcing[k] + self._h_force @ force_ad
         self.k = k + 1
 
 

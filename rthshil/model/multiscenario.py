@@ -294,3 +294,13 @@ def load_multi_axis_scenario(name_or_path: str | Path) -> MultiAxisScenario:
     data = load_toml(path)
     data.setdefault("name", path.stem)
     return from_mapping(MultiAxisScenario, data)
+
+
+def load_any_scenario(name_or_path: str | Path):
+    """A one-axis scenario (:func:`rthshil.model.scenario.load_scenario`) or a multi-axis one,
+    whichever the name or file is."""
+    if is_multi_axis(name_or_path):
+        return load_multi_axis_scenario(name_or_path)
+    from .scenario import load_scenario
+
+    return load_scenario(name_or_path)

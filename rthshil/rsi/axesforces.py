@@ -32,6 +32,7 @@ class AxesForceChannel:
             raise ValueError("one offset per axis")
         object.__setattr__(self, "_index", [AXIS_COMPONENT[a] for a in self.axes])
         object.__setattr__(self, "_offsets", np.asarray(self.offsets, dtype=float))
+        object.__setattr__(self, "_cache", [None, None, None])  # the last turn, its matrix and constant
 
     @property
     def tool(self) -> ToolFrame | None:
@@ -52,14 +53,27 @@ class AxesForceChannel:
     def force(self, wrench, turn: tuple | None = None) -> np.ndarray:
         """F' per axis (N, N m) of a sensor wrench; ``turn``: the sensor's orientation in the base
         now and at the tare (:class:`~rthshil.rsi.forces.SensorTurn`)."""
-        w = np.asarray(wrench, dtype=float)
+        cache = self._cache
+        if turn is not cache[0]:  # a new orientation: F' = M w + c, one small product per sample after it
+            cache[0] = turn
+            cache[1], cache[2] = self._affine(turn)
+        return cache[1] @ np.asarray(wrench, dtype=float) + cache[2]
+
+    def _affine(self, turn: tuple | None) -> tuple[np.ndarray, np.ndarray]:
+        """``M``, ``c`` with ``F' = M w + c`` at this orientation (the steps of :meth:`force`'s
+        docstring, linear in the wrench: the tool's weight change is the constant)."""
         tool = self.channel.tool
+        eye = np.eye(6)
         if turn is None:
-            r_bt = np.eye(3)
+            r_bt, to_tool, weight = np.eye(3), eye, np.zeros(6)
         elif tool is not None:
-            w = tool.interface_wrench(w, turn[0], turn[1])
+            # tool.interface_wrench(w) = A (w - (W(now) - W(tare))), A its sensor-to-tool move
+            to_tool = np.column_stack([tool.interface_wrench(e, turn[0], turn[0]) for e in eye])
+            weight = tool.weight_wrench(turn[0]) - tool.weight_wrench(turn[1])
             r_bt = turn[0] @ tool.rotation.T  # base <- tool
         else:
-            r_bt = turn[0]
-        on_flange = np.concatenate([r_bt @ w[:3], r_bt @ w[3:]])
-        return -on_flange[self._index] + self._offsets
+            r_bt, to_tool, weight = turn[0], eye, np.zeros(6)
+        to_base = np.zeros((6, 6))
+        to_base[:3, :3] = to_base[3:, 3:] = r_bt
+        m = -(to_base @ to_tool)[self._index]
+        return m, self._offsets - m @ weight

@@ -66,6 +66,8 @@ class MultiAxisRthsTask(RthsTask):
         self._to_si = np.array([1.0 / TO_BOUNDARY[a] for a in self.axes])
         self._turns = [(j, i) for j, i in enumerate(self._pose_index) if i >= 3]  # the rotation axes
         self._r_first: np.ndarray | None = None
+        self._last_abc: tuple[float, ...] | None = None
+        self._turn = [0.0, 0.0, 0.0]
         self.loop = MultiAxisLoop(self.scenario, command_limit_m, command_limit_rad)  # type: ignore[assignment]
         self.channel = AxesForceChannel(self.axes, tuple(self.scenario.static_interface_force_n.tolist()), force)
         forces = ForceSteps(sensor, self.channel, self.scenario.solver.dt_s, period.steps,
@@ -80,12 +82,15 @@ class MultiAxisRthsTask(RthsTask):
         pose such as A = -180, C = -180 would flip."""
         out = np.array([pose[i] for i in self._pose_index]) * self._to_si
         if self._turns:
-            r = abc_rotation(*(math.radians(v) for v in pose[3:6]))
-            if self._r_first is None:
-                self._r_first = r
-            turn = [math.radians(v) for v in kuka_abc_deg(r @ self._r_first.T)]
+            abc = pose[3:6]
+            if abc != self._last_abc:  # the turn, worked out once per new orientation
+                self._last_abc = abc
+                r = abc_rotation(*(math.radians(v) for v in abc))
+                if self._r_first is None:
+                    self._r_first = r
+                self._turn = [math.radians(v) for v in kuka_abc_deg(r @ self._r_first.T)]
             for j, i in self._turns:
-                out[j] = turn[i - 3]
+                out[j] = self._turn[i - 3]
         return out
 
     def _idle_row(self) -> tuple[float, ...]:
