@@ -27,6 +27,7 @@ import numpy as np
 
 from ..control.trials import PHASE_CODES
 from ..rsi.listener import Listener
+from ..rsi.multirths import MultiAxisRthsTask
 from ..rsi.server import RsiServer
 from . import wire
 from .token import same_token
@@ -66,6 +67,8 @@ class MonitorFeed(Listener):
         self._meta_at = -math.inf
         self.task = server.task
         self.cycle_s = server.period.cycle_s  # the command period, the task's too
+        # a multi-axis run: its axes (the rows carry five physics columns for each)
+        self.axes: tuple[str, ...] = server.task.axes if isinstance(server.task, MultiAxisRthsTask) else ()
 
     # -- sending ------------------------------------------------------------------------------------
     def _send(self, datagram: bytes) -> None:
@@ -84,11 +87,12 @@ class MonitorFeed(Listener):
         z_ref, f_ref = self.reference if self.reference is not None else (None, None)
         self._send(wire.meta(self._next_seq(), self.scenario or self.task.name, self.cycle_s,
                              progress.trials if progress is not None else 0,
-                             progress.cycles_per_trial if progress is not None else 0, z_ref, f_ref))
+                             progress.cycles_per_trial if progress is not None else 0, z_ref, f_ref, self.axes))
 
     def on_rows(self, rows: np.ndarray) -> None:
-        for i in range(0, len(rows), wire.MAX_ROWS):
-            self._send(wire.rows(self._next_seq(), rows[i:i + wire.MAX_ROWS]))
+        per = wire.rows_per_datagram(rows.shape[1] if rows.ndim == 2 else 1)
+        for i in range(0, len(rows), per):
+            self._send(wire.rows(self._next_seq(), rows[i:i + per]))
 
     def on_tick(self) -> None:
         """Every tick, datagrams from the robot or not (an action before RSI_ON, after a link loss)."""

@@ -8,6 +8,10 @@ exist, e.g. the physics outside a trial):
 ``z`` numerical z · ``zm`` measured z'meas · ``zad`` the command · ``e`` e_track = z - z'meas ·
 ``f`` F' · ``fd`` Fd (Eq. 2) · ``fad`` F'ad = F' + Fd · ``zref``, ``fref`` the reference at
 cycle k of the trial · ``lat`` reply latency (us) · ``flags`` (:mod:`rthshil.record`).
+
+A multi-axis run (its META names the axes) has, beside ``t``, ``phase``, ``trial``, ``k``, ``lat``
+and ``flags``, per axis ``a``: ``z.a``, ``zm.a``, ``zad.a``, ``e.a``, ``f.a``, ``fd.a`` (m or rad,
+N or N m).
 """
 
 from __future__ import annotations
@@ -28,8 +32,29 @@ def _clean(values) -> list:
     return [v if math.isfinite(v) else None for v in np.asarray(values, dtype=float).tolist()]
 
 
-def page_columns(rows: np.ndarray, z_ref: np.ndarray, f_ref: np.ndarray) -> dict[str, list]:
-    """The page's columns of record rows (see the module's table)."""
+AXIS_KEYS = ("z", "zm", "zad", "e", "f", "fd")
+
+
+def axes_columns(rows: np.ndarray, axes: tuple[str, ...] | list[str]) -> dict[str, list]:
+    """A multi-axis run's page columns (see the module's table)."""
+    rows = np.atleast_2d(rows)
+    names = ["t", "phase", "trial", "k", "lat", "flags"] + [f"{key}.{a}" for a in axes for key in AXIS_KEYS]
+    if len(rows) == 0 or rows.shape[1] != 7 + 5 * len(axes):
+        return {name: [] for name in names}
+    out = {"t": _clean(rows[:, 1]), "phase": _clean(rows[:, 2]), "trial": _clean(rows[:, 3]), "k": _clean(rows[:, 4]),
+           "lat": _clean(rows[:, -2]), "flags": _clean(rows[:, -1])}
+    for j, a in enumerate(axes):
+        z, zad, zm, f, fd = (rows[:, 5 + 5 * j + i] for i in range(5))
+        out |= {f"z.{a}": _clean(z), f"zm.{a}": _clean(zm), f"zad.{a}": _clean(zad), f"e.{a}": _clean(z - zm),
+                f"f.{a}": _clean(f), f"fd.{a}": _clean(fd)}
+    return out
+
+
+def page_columns(rows: np.ndarray, z_ref: np.ndarray, f_ref: np.ndarray,
+                 axes: tuple[str, ...] | list[str] = ()) -> dict[str, list]:
+    """The page's columns of record rows (see the module's table); a multi-axis run's with ``axes``."""
+    if axes:
+        return axes_columns(rows, axes)
     rows = np.atleast_2d(rows)
     if rows.shape[1] == 0 or len(rows) == 0:
         return {name: [] for name in ("t", "phase", "trial", "k", "z", "zm", "zad", "e", "f", "fd", "fad", "zref",
@@ -58,7 +83,7 @@ class MonitorState:
 
     def __init__(self, mode: str = "live"):
         self.mode = mode
-        self.meta: dict = {"scenario": "", "command_period_s": None, "trials": 0, "trial_cycles": 0}
+        self.meta: dict = {"scenario": "", "command_period_s": None, "trials": 0, "trial_cycles": 0, "axes": []}
         self.z_ref = np.zeros(0)
         self.f_ref = np.zeros(0)
         self._rows = np.zeros((0, len(COL)))
@@ -119,13 +144,18 @@ class MonitorState:
         t = (np.arange(len(self.z_ref)) * period).tolist() if len(self.z_ref) and period else []
         return self.meta | {"ref": {"t": t, "z": _clean(self.z_ref), "f": _clean(self.f_ref)}}
 
+    @property
+    def axes(self) -> list[str]:
+        return self.meta.get("axes") or []
+
     def add_rows(self, rows: np.ndarray) -> None:
-        if rows.ndim != 2 or rows.shape[1] != len(COL) or not len(rows):
-            self.feed["malformed"] += int(rows.ndim != 2 or rows.shape[1] != len(COL))
+        width = 7 + 5 * len(self.axes) if self.axes else len(COL)
+        if rows.ndim != 2 or rows.shape[1] != width or not len(rows):
+            self.feed["malformed"] += int(rows.ndim != 2 or rows.shape[1] != width)
             return
         self.rows_received += len(rows)
         self._pending_rows.append(rows)
-        r = np.vstack([self._rows, rows]) if len(self._rows) else rows
+        r = np.vstack([self._rows, rows]) if len(self._rows) and self._rows.shape[1] == width else rows
         t = r[:, COL["t_s"]]
         self.clock_t = float(t[-1])
         r = r[t >= self.clock_t - WINDOW_S] if t[0] < self.clock_t - WINDOW_S else r
@@ -155,7 +185,8 @@ class MonitorState:
         if self._pending_rows:
             rows = np.vstack(self._pending_rows)
             self._pending_rows.clear()
-            out.append(("rows", {"cols": page_columns(rows, self.z_ref, self.f_ref), "total": self.rows_received}))
+            out.append(("rows", {"cols": page_columns(rows, self.z_ref, self.f_ref, self.axes),
+                                 "total": self.rows_received}))
         out.extend(self._pending)
         self._pending.clear()
         return out
@@ -163,6 +194,6 @@ class MonitorState:
     def snapshot(self) -> dict:
         return {
             "mode": self.mode, "meta": self.meta_doc(), "ended": self.ended,
-            "rows": {"cols": page_columns(self._rows, self.z_ref, self.f_ref), "total": self.rows_received},
+            "rows": {"cols": page_columns(self._rows, self.z_ref, self.f_ref, self.axes), "total": self.rows_received},
             "status": self.status, "trials": list(self.trials), "events": list(self.events), "feed": dict(self.feed),
         }

@@ -17,15 +17,17 @@ seq      4 B    little-endian u32, +1 per datagram of the sender: the receiver c
 Bodies (little-endian):
 
 * ``ROWS``: u16 columns, u16 rows, then rows x columns float64: record rows
-  (:data:`rthshil.record.COLUMNS`), at most :data:`MAX_ROWS` per datagram.
+  (:data:`rthshil.record.COLUMNS`, or a multi-axis run's
+  :func:`rthshil.control.multirecord.server_columns`), at most :func:`rows_per_datagram` per datagram.
 * ``STATUS``: float64 per :data:`STATUS_FIELDS` (NaN: not known), then u16 bins and u32
   counts of the reply-latency histogram over :data:`LATENCY_EDGES_US`.
 * ``TRIAL``: float64 per :data:`TRIAL_FIELDS`, then the reason (UTF-8, may be empty).
 * ``EVENT``: u8 :data:`EVENT_KINDS` index, then the text (UTF-8).
 * ``META``: float64 command period (s), trials, cycles per trial, reference points n, then u16
-  name length, the
-  scenario's name (UTF-8), then n float64 z_ref (m) and n float64 F_ref (N) at the command
-  period from the trial's start (n = 0: no reference).
+  name length and u16 axes length, the scenario's name (UTF-8), the interface's axes (ASCII, a
+  comma list: a multi-axis run's, whose rows have five physics columns per axis; empty for one
+  axis), then n float64 z_ref (m) and n float64 F_ref (N) at the command period from the
+  trial's start (n = 0: no reference).
 * ``ACTION``: u8 :data:`ACTIONS` index, u32 request id, then the run's token (ASCII).
 * ``ACK``: u32 request id, u8 accepted, then what happened (UTF-8).
 
@@ -74,7 +76,7 @@ LATENCY_EDGES_US = tuple(range(0, 1001, 50)) + tuple(int(1000 * 1.5 ** i) for i 
 _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _ROWS_HEAD = struct.Struct("<HH")
-_META_HEAD = struct.Struct("<ddddH")
+_META_HEAD = struct.Struct("<ddddHH")
 _ACTION_HEAD = struct.Struct("<BI")
 _ACK_HEAD = struct.Struct("<IB")
 _STATUS = struct.Struct(f"<{len(STATUS_FIELDS)}d")
@@ -123,15 +125,22 @@ def event(seq: int, kind: str, text: str) -> bytes:
     return header(MAGIC_FEED, EVENT, seq) + bytes([EVENT_KINDS.index(kind)]) + _text(text)
 
 
+def rows_per_datagram(columns: int) -> int:
+    """Rows of this many columns that fit one datagram (and at most :data:`MAX_ROWS`)."""
+    return max(1, min(MAX_ROWS, (MAX_DATAGRAM - 64) // (8 * max(1, columns))))
+
+
 def meta(seq: int, scenario: str, command_period_s: float, trials: int, trial_cycles: int,
-         z_ref: np.ndarray | None, f_ref: np.ndarray | None) -> bytes:
+         z_ref: np.ndarray | None, f_ref: np.ndarray | None, axes: tuple[str, ...] = ()) -> bytes:
     name = _text(scenario)[:200]
+    axis_text = ",".join(axes).encode("ascii")[:64]
     z = np.zeros(0) if z_ref is None else np.asarray(z_ref, dtype="<f8")
     f = np.zeros(0) if f_ref is None else np.asarray(f_ref, dtype="<f8")
     if len(z) != len(f):
         raise ValueError("z_ref and F_ref differ in length")
-    return (header(MAGIC_FEED, META, seq) + _META_HEAD.pack(command_period_s, trials, trial_cycles, len(z), len(name)) + name
-            + z.tobytes() + f.tobytes())
+    return (header(MAGIC_FEED, META, seq)
+            + _META_HEAD.pack(command_period_s, trials, trial_cycles, len(z), len(name), len(axis_text)) + name
+            + axis_text + z.tobytes() + f.tobytes())
 
 
 def ack(seq: int, request: int, accepted: bool, what: str) -> bytes:
@@ -189,17 +198,21 @@ def _decode_event(b: memoryview) -> tuple[str, str]:
 
 
 def _decode_meta(b: memoryview) -> dict:
-    period, trials, cycles, n, name_len = _META_HEAD.unpack_from(b)
+    period, trials, cycles, n, name_len, axes_len = _META_HEAD.unpack_from(b)
     n = int(n)
     off = _META_HEAD.size
     name = bytes(b[off:off + name_len]).decode("utf-8")
     off += name_len
+    axes = tuple(a for a in bytes(b[off:off + axes_len]).decode("ascii").split(",") if a)
+    if any(a not in ("x", "y", "z", "a", "b", "c") for a in axes):
+        raise ValueError(f"unknown axes {axes}")
+    off += axes_len
     arrays = b[off:]
     if len(arrays) != 16 * n or not (math.isfinite(period) and period > 0):
         raise ValueError(f"{len(arrays)} bytes for {n} reference points, period {period}")
     a = np.frombuffer(arrays, dtype="<f8")
     return {"scenario": name, "command_period_s": period, "trials": int(trials), "trial_cycles": int(cycles),
-            "z_ref": a[:n].copy(), "f_ref": a[n:].copy()}
+            "axes": list(axes), "z_ref": a[:n].copy(), "f_ref": a[n:].copy()}
 
 
 def _decode_ack(b: memoryview) -> dict:

@@ -495,3 +495,29 @@ def test_monitor_replay_serves_the_record_until_terminated(table1, tmp_path):
     finally:
         p.send_signal(signal.SIGTERM)
         assert p.wait(20) == 0
+
+
+def test_a_multi_axis_run_reaches_the_page_by_axis():
+    from rthshil.control.multirecord import server_columns
+    from rthshil.monitor.state import MonitorState
+
+    state = MonitorState()
+    state.apply(wire.decode(wire.meta(1, "kist-table1-3d", 0.004, 2, 1001, None, None, ("x", "y", "z"))))
+    assert state.meta["axes"] == ["x", "y", "z"]
+    cols = server_columns(("x", "y", "z"))
+    rows = np.zeros((3, len(cols)))
+    rows[:, cols.index("phase")] = 1
+    rows[:, cols.index("t_s")] = [0.0, 0.004, 0.008]
+    rows[:, cols.index("y_m")] = [0.001, 0.002, 0.003]
+    rows[:, cols.index("y_meas_m")] = [0.0005, 0.0015, 0.0025]
+    rows[:, cols.index("fz_meas_n")] = 3.74
+    for i in range(0, 3, wire.rows_per_datagram(len(cols))):
+        state.apply(wire.decode(wire.rows(2 + i, rows[i:])))
+    (name, doc), = [u for u in state.take_updates() if u[0] == "rows"]
+    page = doc["cols"]
+    assert page["z.y"] == [0.001, 0.002, 0.003] and page["e.y"] == pytest.approx([0.0005] * 3)
+    assert page["f.z"] == [3.74] * 3 and "z" not in page
+    # a one-axis row (12 columns) in a multi-axis run is malformed, counted, not shown
+    state.apply(wire.decode(wire.rows(9, np.zeros((1, 12)))))
+    assert state.feed["malformed"] == 1 and state.rows_received == 3
+    assert wire.rows_per_datagram(len(cols)) * len(cols) * 8 <= wire.MAX_DATAGRAM

@@ -129,3 +129,26 @@ def test_the_replay_page_moves_its_charts_with_the_slider(browser, tmp_path, tab
     finally:
         p.send_signal(signal.SIGTERM)
         p.wait(20)
+
+
+def test_a_multi_axis_run_shows_every_axis(browser, tmp_path):
+    run = MonitoredLoopback(tmp_path, "--scenario", "kist-table1-3d", "--trials", "1")
+    try:
+        page, errors = _page(browser, run.url)
+        page.wait_for_function("() => { const c = window.rthshilMonitor.axisCharts(); return c.x && c.y && c.z && "
+                               "c.x.z.data[0].length > 100; }", timeout=120_000)
+        shown = page.eval_on_selector_all("#axes-panels .panel", "ps => ps.map(p => p.dataset.axis)")
+        assert shown == ["x", "y", "z"]
+        assert page.eval_on_selector("#panel-z", "e => e.hidden") is True
+        code, out = run.finish()
+        assert code == 0, out.get("fault")
+        page.wait_for_function("() => document.getElementById('mode').textContent === 'ENDED'", timeout=60_000)
+        # the lateral axis really moved on the page: its 10 mm raised cosine, in mm
+        moved = page.evaluate("() => { const d = window.rthshilMonitor.axisCharts().x.z.data[2].filter(v => v !== null);"
+                              " return Math.max(...d) - Math.min(...d); }")
+        assert moved > 1.0
+        rows = page.eval_on_selector_all("#trial-table tbody tr", "rs => rs.map(r => Number(r.dataset.eRmsRel))")
+        assert rows == [t["e_rms_rel"] for t in out["trials"]]
+        assert not errors, errors
+    finally:
+        run.close()

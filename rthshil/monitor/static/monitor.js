@@ -6,14 +6,25 @@
   const COLS = ["t", "phase", "trial", "k", "z", "zm", "zad", "e", "f", "fd", "fad", "zref", "fref", "lat", "flags"];
   const PHASES = ["settle", "trial", "return", "done", "touch-off"];
   const $ = (id) => document.getElementById(id);
-  const S = { cols: emptyCols(), trials: [], status: {}, meta: {}, events: [], samples: 0, mode: "connecting",
+  const S = { cols: {}, trials: [], status: {}, meta: {}, events: [], samples: 0, mode: "connecting",
               ended: false, updates: 0, fault: false, actions: { enabled: false } };
   let dirty = false;
   let scheduled = false;
   // one render per animation frame, and only when something changed: an idle page costs nothing
   function markDirty() { dirty = true; if (!scheduled) { scheduled = true; requestAnimationFrame(frame); } }
 
-  function emptyCols() { const c = {}; for (const n of COLS) c[n] = []; return c; }
+  // a multi-axis run (its meta names the axes): per axis z.a, zm.a, zad.a, e.a, f.a, fd.a
+  const AXIS_KEYS = ["z", "zm", "zad", "e", "f", "fd"];
+  const ROTATIONS = ["a", "b", "c"];
+  function axes() { return (S && S.meta && S.meta.axes) || []; }
+  function colNames() {
+    const ax = axes();
+    if (!ax.length) return COLS;
+    const out = ["t", "phase", "trial", "k", "lat", "flags"];
+    for (const a of ax) for (const key of AXIS_KEYS) out.push(key + "." + a);
+    return out;
+  }
+  function emptyCols() { const c = {}; for (const n of colNames()) c[n] = []; return c; }
   const mm = (a) => a.map((v) => (v === null ? null : v * 1e3));
   const fmt = (v, d) => (v === null || v === undefined ? "-"
     : (typeof v === "number" ? (Number.isInteger(v) && !d ? String(v) : Number(v).toPrecision(d || 4)) : String(v)));
@@ -66,22 +77,57 @@
     axes: [{ label: "reply latency bin start (us)" }, {}],
   }, [[], []], latEl);
 
+  // the axes' panels: built when a multi-axis run's meta arrives (the one-axis charts hidden)
+  let axisCharts = {};
+  let axesShown = "";
+  function setupAxes() {
+    const ax = axes();
+    const key = ax.join(",");
+    if (key === axesShown) return;
+    axesShown = key;
+    const box = $("axes-panels");
+    box.textContent = "";
+    axisCharts = {};
+    for (const id of ["panel-z", "panel-e", "panel-f"]) $(id).hidden = ax.length > 0;
+    box.hidden = ax.length === 0;
+    for (const a of ax) {
+      const rot = ROTATIONS.includes(a);
+      const panel = document.createElement("div");
+      panel.className = "panel";
+      panel.dataset.axis = a;
+      panel.innerHTML = "<h2>axis " + a + ": position (" + (rot ? "mrad" : "mm") + ") and force (" +
+                        (rot ? "N m" : "N") + ")</h2><div id='chart-axis-" + a + "'></div><div id='chart-axis-f-" + a + "'></div>";
+      box.appendChild(panel);
+      axisCharts[a] = {
+        z: strip("chart-axis-" + a, [[a, "#1f4fb3"], [a + "'meas", "#d9480f"], [a + "ad", "#2f9e44", 1]], 140),
+        f: strip("chart-axis-f-" + a, [["F'" + a, "#d9480f"], ["Fd" + a + " (NPC)", "#2f9e44"]], 110),
+      };
+    }
+    S.cols = emptyCols();
+  }
+
   // -- state -------------------------------------------------------------------------------------
   function appendRows(cols) {
     const c = S.cols;
-    for (const n of COLS) { const src = cols[n] || []; for (let i = 0; i < src.length; i++) c[n].push(src[i]); }
+    const names = colNames();
+    for (const n of names) {
+      if (!c[n]) c[n] = [];
+      const src = cols[n] || [];
+      for (let i = 0; i < src.length; i++) c[n].push(src[i]);
+    }
     const t = c.t;
     if (t.length) {
       const tEnd = t[t.length - 1];
       let cut = 0;
       while (cut < t.length && t[cut] < tEnd - WINDOW_S) cut++;
-      if (cut) for (const n of COLS) c[n].splice(0, cut);
+      if (cut) for (const n of names) c[n].splice(0, cut);
     }
   }
 
   function reset(doc) {
     S.mode = doc.mode; S.meta = doc.meta || {}; S.status = doc.status || {}; S.trials = doc.trials || [];
     S.events = doc.events || []; S.ended = !!doc.ended; S.actions = doc.actions || { enabled: false };
+    setupAxes();
     S.cols = emptyCols();
     appendRows(doc.rows.cols);
     S.samples = doc.rows.total || 0;
@@ -100,7 +146,14 @@
   const changed = { rows: true, status: true, trials: true };
   function render() {
     const c = S.cols;
-    if (changed.rows) {
+    if (changed.rows && axes().length) {
+      for (const a of axes()) {
+        const ch = axisCharts[a];
+        if (!ch) continue;
+        ch.z.setData([c.t, mm(c["z." + a] || []), mm(c["zm." + a] || []), mm(c["zad." + a] || [])]);
+        ch.f.setData([c.t, c["f." + a] || [], c["fd." + a] || []]);
+      }
+    } else if (changed.rows) {
       charts.z.setData([c.t, mm(c.zref), mm(c.z), mm(c.zm), mm(c.zad)]);
       charts.e.setData([c.t, mm(c.e)]);
       charts.f.setData([c.t, c.fref, c.f, c.fd, c.fad]);
@@ -208,7 +261,7 @@
     es.addEventListener("status", (m) => { S.status = JSON.parse(m.data); touch("status"); });
     es.addEventListener("trial", (m) => { S.trials.push(JSON.parse(m.data)); touch("trials"); });
     es.addEventListener("event", (m) => onEvent(JSON.parse(m.data)));
-    es.addEventListener("meta", (m) => { S.meta = JSON.parse(m.data); touch("rows"); });
+    es.addEventListener("meta", (m) => { S.meta = JSON.parse(m.data); setupAxes(); touch("rows"); });
     es.onerror = () => { if (!S.ended) $("mode").textContent = "reconnecting"; };
     let last = 0;
     setInterval(() => { $("rate").textContent = String(S.updates - last); last = S.updates; }, 1000);
@@ -270,8 +323,12 @@
 
   window.addEventListener("resize", () => {
     for (const ch of Object.values(charts)) ch.setSize({ width: width(ch.root.parentElement), height: ch.height });
+    for (const pair of Object.values(axisCharts)) {
+      for (const ch of [pair.z, pair.f]) ch.setSize({ width: width(ch.root.parentElement), height: ch.height });
+    }
   });
-  window.rthshilMonitor = { S: S, charts: charts };
+  window.rthshilMonitor = { S: S, charts: charts, axisCharts: () => axisCharts };
+  S.cols = emptyCols();
 
   fetch("/api/state").then((r) => r.json()).then((doc) => {
     if (doc.mode === "replay") { reset(doc); } else { live(); }
