@@ -13,7 +13,7 @@ from rthshil.base.cliargs import Parser, count, existing_file, non_negative, num
 from rthshil.base.config import ConfigError
 from rthshil.base.hostport import parse_host_port
 from rthshil.base.jsonfile import write_json
-from rthshil.model.scenario import load_scenario
+from rthshil.model.multiscenario import load_any_scenario
 from rthshil.model.settings import MOTION_MODELS
 from rthshil.protocol.cycle import CYCLES_MS, DEFAULT_CYCLE_MS, rsi_period
 from rthshil.protocol.ethernet import load_ethernet_config
@@ -43,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="RSI_ON mode (the shipped KRL program uses #ABSOLUTE)")
     p.add_argument("--duration", type=positive, help="seconds; without it, until RSI stops or Ctrl-C")
     p.add_argument("--ethernet-config", type=existing_file, help="the Ethernet config XML (default: the shipped one)")
-    p.add_argument("--scenario", default="kist-table1", help="the specimen's scenario")
+    p.add_argument("--scenario", default="kist-table1",
+                   help="the specimen's scenario (a multi-axis one hangs its specimen from the flange's whole pose)")
     p.add_argument("--can", help="INTERFACE:CHANNEL for the simulated force sensor, e.g. virtual:rths, socketcan:vcan0")
     p.add_argument("--sensor-base-id", type=number(int, 0, 0x7F), default=0x20)
     p.add_argument("--signal", action="append", metavar="TAG=VALUE",
@@ -80,7 +81,7 @@ async def _run(args: argparse.Namespace) -> dict:
         ipoc_step=args.ipoc_step, timeout=args.timeout, timeout_mode=args.timeout_mode,
         correction=args.correction, duration_s=args.duration, precise_timing=args.precise,
         stall_s=args.stall_ms * 1e-3, stall_every_s=args.stall_every_s)
-    emu = Emulator(cfg, settings, load_scenario(args.scenario))
+    emu = Emulator(cfg, settings, load_any_scenario(args.scenario))
     sensor = bus = None
     if args.can:
         import can

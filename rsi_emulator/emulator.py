@@ -87,6 +87,7 @@ class Emulator(asyncio.DatagramProtocol):
                  status_stream=sys.stderr):  # None: no status lines
         s = settings
         self._tool = s.tool if s.tool is not None else ToolFrame()  # what hangs on the simulated sensor
+        self._tool_offset = any(self._tool.sensor_offset_m)
         check_cycle_ms(s.period.cycle_ms, "cycle_ms")
         for name in ("loss", "duplicate", "reorder"):
             if not 0.0 <= getattr(s, name) < 1.0:
@@ -108,6 +109,8 @@ class Emulator(asyncio.DatagramProtocol):
         self._q0_deg = self.robot.joints_deg()  # the axis angles at RSI_ON
         self.cell = Cell(self.robot, s.pre_delay_s, s.post_delay_s, self.cycle, scenario,
                          controller=s.controller)
+        self._axis_components = ([AXIS_COMPONENT[a] for a in scenario.axes]
+                                 if isinstance(scenario, MultiAxisScenario) else [])
         self.controller = RsiController(config, s.correction, s.timeout, s.timeout_mode, s.poscorr, s.monitor,
                                         s.axiscorr, s.axismon)
         self.encoder = RobEncoder(config)
@@ -342,12 +345,16 @@ class Emulator(asyncio.DatagramProtocol):
         with it; the tool's rotation, offset and weight when there is one): the specimen's force
         on each axis pulls the flange toward that axis' negative."""
         on_flange = np.zeros(6)  # force and moment on the flange, Base axes, about the interface point
-        for axis, f in zip(self.cell.multi.axes, forces):  # type: ignore[union-attr]
-            on_flange[AXIS_COMPONENT[axis]] = -f
+        for i, f in zip(self._axis_components, forces):
+            on_flange[i] = -f
         frame = self._tool
         r_ts = frame.rotation
         r_bs = self.robot.orientation() @ r_ts  # base <- tool <- sensor
-        f_t = r_ts @ (r_bs.T @ on_flange[:3])  # in the tool's axes
-        m_t = r_ts @ (r_bs.T @ on_flange[3:]) + np.cross(-np.asarray(frame.sensor_offset_m, dtype=float), f_t)
-        w = np.concatenate([r_ts.T @ f_t, r_ts.T @ m_t]) + frame.weight_wrench(r_bs)
-        return tuple(float(x) for x in w)
+        w_f = r_bs.T @ on_flange[:3]  # in the sensor's axes
+        w_m = r_bs.T @ on_flange[3:]
+        if self._tool_offset:  # the moment about the sensor's origin, not the tool's
+            w_m = w_m + r_ts.T @ np.cross(-np.asarray(frame.sensor_offset_m, dtype=float), r_ts @ w_f)
+        w = np.concatenate([w_f, w_m])
+        if frame.tool_mass_kg:
+            w += frame.weight_wrench(r_bs)
+        return tuple(w.tolist())

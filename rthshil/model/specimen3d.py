@@ -113,9 +113,10 @@ class ContactSpecimen3D:
     def force(self) -> np.ndarray:
         return self._force.copy()
 
-    def step(self, dt: float, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    def step(self, dt: float, position, velocity) -> np.ndarray:
         f = self._force
-        f[self.iz] = self.vertical.step(dt, float(position[self.iz]), float(velocity[self.iz]))
+        iz = self.iz
+        f[iz] = self.vertical.step(dt, float(position[iz]), float(velocity[iz]))
         for i, axis in self.lateral.items():
             f[i] = axis.step(dt, float(position[i]), float(velocity[i]))
         return f.copy()
@@ -139,8 +140,8 @@ class CoupledAxesSpecimen:
     def force(self) -> np.ndarray:
         return self.inner.f + self.static
 
-    def step(self, dt: float, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        return self.inner.step(dt, position - self.start, velocity) + self.static
+    def step(self, dt: float, position, velocity) -> np.ndarray:
+        return self.inner.step(dt, np.asarray(position) - self.start, velocity) + self.static
 
 
 def make_multi_specimen(scenario: MultiAxisScenario) -> MultiAxisSpecimen:

@@ -176,14 +176,15 @@ class CartesianMotion:
             return float(d[0]), float(d[1]), float(d[2]), a, b, c
         return tuple(a.position for a in self.axes_models)
 
-    def velocities(self) -> np.ndarray:
+    def velocities(self) -> list[float]:
         """The flange's velocity on its six axes: translation (m/s), and the rates of A, B, C
         (rad/s: the angular velocity about the Base's z, y, x, as small turns add)."""
         if self.arm is not None:
             v = self.arm.flange_velocity
-            w = v.angular
-            return np.array([*v.linear, w[2], w[1], w[0]])
-        return np.array([m.velocity for m in self.axes_models])
+            x, y, z = v.linear.tolist()
+            wx, wy, wz = v.angular.tolist()
+            return [x, y, z, wz, wy, wx]
+        return [m.velocity for m in self.axes_models]
 
     def actual_turn(self) -> tuple[float, float, float]:
         """The flange's actual turn from its start orientation, A, B, C (rad; KUKA's angles about
