@@ -20,8 +20,6 @@ def _unsupported(args: argparse.Namespace, loopback: bool = False) -> list[str]:
     else:
         flags["--sweep-delays"] = args.sweep_delays
     given = [flag for flag, value in flags.items() if value]
-    if args.ilc == "auto":
-        given.append("--ilc auto")
     return given
 
 

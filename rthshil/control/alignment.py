@@ -109,3 +109,22 @@ def estimate_measurement_delay(t_step: np.ndarray, force: np.ndarray, t_cycle: n
             return np.where(var_x > 0, fc @ fc - cov * cov / var_x, np.inf)
 
     return float(lags[best_lag(lags, residuals)])
+
+
+def learning_error(rec, align: str, fixed_delay_s: float, estimates: list[float], static_force_n: float,
+                   dt: float) -> tuple[np.ndarray, float | None]:
+    """What Eq. 1 learns from in a trial record (:class:`~rthshil.control.record.TrialRecord`):
+    ``e_track`` (``align = "none"``), or the error re-aligned by the measurement-side delay, given
+    (``"fixed"``) or estimated from this trial's force and kept in ``estimates`` (``"estimate"``:
+    their mean). Returns the error and the delay used (s; None when not aligned)."""
+    if align == "none":
+        return rec.filled(rec.e_track), None
+    z_meas = rec.filled(rec.z_meas)
+    if align == "estimate":
+        est = estimate_measurement_delay(rec.t_step, rec.force_meas, rec.t_cycle, z_meas, static_force_n, dt=dt)
+        if est is not None:
+            estimates.append(est)
+        delay = float(np.mean(estimates)) if estimates else 0.0
+    else:
+        delay = fixed_delay_s
+    return aligned_error(rec.t_cycle, rec.z_cycle, z_meas, delay), delay

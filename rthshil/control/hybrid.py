@@ -32,10 +32,10 @@ import numpy as np
 
 from ..model.scenario import Scenario
 from ..model.substructure import make_numerical, numerical_substructure
-from .alignment import aligned_error, estimate_measurement_delay
+from .alignment import learning_error
 from .compensators import NoCompensation, make_compensator
 from .ilc import IterativeLearningController
-from .ilcauto import AutoTuner, identify, interface_receptance
+from .ilcauto import AutoTuner, apply_design, identify, interface_receptance, judge_trial
 from .npc import PassivityController
 from .record import TrialRecord
 
@@ -201,46 +201,27 @@ class HybridLoop:
 
     def _design(self, rec: TrialRecord) -> None:
         """``ilc.tuning = "auto"``, the first trial it can learn from: identify, and apply the design."""
-        tuner, ilc = self.tuner, self.ilc
+        tuner = self.tuner
         assert tuner is not None
         tuner.design(self.trial, identify(rec, self.scenario.static_interface_force_n, self.dt))
         self.align = tuner.align
-        ilc.set_cut(tuner.fc)
-        ilc.lp, ilc.lead_s = tuner.lp, tuner.lead_s
-        if tuner.npc_t_lp_s != self.npc.t_lp_s:
-            self.npc.set_time_constant(tuner.npc_t_lp_s)
+        apply_design(tuner, self.ilc, self.npc)
 
     def _tune(self, rec: TrialRecord, e: np.ndarray) -> bool:
         """``ilc.tuning = "auto"``: hold or roll back a growing error. Returns whether to learn from this trial."""
-        tuner, ilc = self.tuner, self.ilc
-        assert tuner is not None
+        assert self.tuner is not None
         e_rms = float(np.sqrt(np.mean(e * e)) / np.max(np.abs(rec.z_cycle)))
-        comparable = not self._compensator_was_settling
-        verdict = tuner.after_trial(self.trial, e_rms, rec.delta_ilc) if comparable else "learn"
-        if verdict == "roll-back":
-            assert tuner.best_delta is not None and tuner.fc is not None
-            ilc.delta = tuner.best_delta.copy()
-            ilc.set_cut(tuner.fc)
-            ilc.lp = tuner.lp
-        return verdict == "learn"
+        return judge_trial(self.tuner, self.ilc, self.trial, e_rms, rec.delta_ilc, not self._compensator_was_settling)
 
     def learning_error(self, rec: TrialRecord) -> np.ndarray:
         """What Eq. 1 learns from: ``e_track``, or with ``ilc.align`` the error re-aligned by
         the measurement-side delay (:mod:`rthshil.alignment`), whose estimate is kept in
         :attr:`measurement_delay_s` (the mean over the trials estimated so far)."""
-        s = self.scenario.ilc
-        if self.align == "none":
-            return rec.filled(rec.e_track)
-        z_meas = rec.filled(rec.z_meas)
-        if self.align == "estimate":
-            est = estimate_measurement_delay(rec.t_step, rec.force_meas, rec.t_cycle, z_meas,
-                                             self.scenario.static_interface_force_n, dt=self.dt)
-            if est is not None:
-                self._delay_estimates.append(est)
-            self.measurement_delay_s = float(np.mean(self._delay_estimates)) if self._delay_estimates else 0.0
-        else:
-            self.measurement_delay_s = s.measurement_delay_s
-        return aligned_error(rec.t_cycle, rec.z_cycle, z_meas, self.measurement_delay_s)
+        e, delay = learning_error(rec, self.align, self.scenario.ilc.measurement_delay_s, self._delay_estimates,
+                                  self.scenario.static_interface_force_n, self.dt)
+        if delay is not None:
+            self.measurement_delay_s = delay
+        return e
 
     def learnable(self, rec: TrialRecord) -> bool:
         """A trial Eq. 1 may learn from: complete, every tracking error the PC saw finite and within

@@ -270,3 +270,26 @@ class AutoTuner:
                           f"(trial {self.best_trial}) twice in a row: rolled back to that trial's correction, "
                           "learning stopped", rolled_back_to_trial=self.best_trial)
         return "roll-back"
+
+
+def apply_design(tuner: AutoTuner, ilc, npc) -> None:
+    """The design the tuner just made, applied to the axis' ILC (its Q's cut-off, Lp, lead) and
+    NPC (its filter's time constant)."""
+    assert tuner.fc is not None
+    ilc.set_cut(tuner.fc)
+    ilc.lp, ilc.lead_s = tuner.lp, tuner.lead_s
+    if tuner.npc_t_lp_s != npc.t_lp_s:
+        npc.set_time_constant(tuner.npc_t_lp_s)
+
+
+def judge_trial(tuner: AutoTuner, ilc, trial: int, e_rms: float, delta_used: np.ndarray, comparable: bool) -> bool:
+    """The tuner's verdict on a trial (:meth:`AutoTuner.after_trial`; a trial that is not
+    comparable, e.g. while a compensator settles, is learned from); a roll-back restores the best
+    correction on ``ilc``. Returns whether Eq. 1 learns from it."""
+    verdict = tuner.after_trial(trial, e_rms, delta_used) if comparable else "learn"
+    if verdict == "roll-back":
+        assert tuner.best_delta is not None and tuner.fc is not None
+        ilc.delta = tuner.best_delta.copy()
+        ilc.set_cut(tuner.fc)
+        ilc.lp = tuner.lp
+    return verdict == "learn"

@@ -24,13 +24,16 @@ import math
 
 import numpy as np
 
+from ..base.config import ConfigError
 from ..model.axes import is_rotation
-from ..model.multinumerical import make_multi_numerical
+from ..model.multinumerical import interface_receptance, make_multi_numerical
 from ..model.multiscenario import MultiAxisScenario
+from .alignment import learning_error
 from .compensators import NoCompensation, make_compensator
 from .ilc import IterativeLearningController
+from .ilcauto import AutoTuner, apply_design, identify, judge_trial
 from .mimo import MimoLearning
-from .multirecord import MultiAxisRecord
+from .multirecord import MultiAxisRecord, axis_record
 from .npc import PassivityController
 
 DEFAULT_LIMITS = {"translation": 0.1, "rotation": math.radians(10.0)}
@@ -54,6 +57,12 @@ class MultiAxisLoop:
         self.compensators = [make_compensator(scenario.compensator, period) for _ in self.axes]
         self._compensate = not isinstance(self.compensators[0], NoCompensation)
         self.mimo = MimoLearning(scenario, self.cycles) if scenario.ilc_coupling == "mimo" else None
+        # ilc.tuning = "auto": the self-tuning ILC on each axis (rthshil.control.ilcauto), the
+        # axis' own receptance and specimen; alignment per axis as its tuner chooses
+        self.tuners = self._tuners(scenario, period) if scenario.ilc.tuning == "auto" and scenario.ilc.enabled else None
+        self.align = [scenario.axis_ilc(a).align for a in self.axes]
+        self.measurement_delay_s = [scenario.axis_ilc(a).measurement_delay_s for a in self.axes]
+        self._delay_estimates: list[list[float]] = [[] for _ in self.axes]
         self.kp = scenario.kp
         self.limit = np.array([command_limit_rad if is_rotation(a) else command_limit_m for a in self.axes])
         self.z0 = scenario.z0.copy()
@@ -64,6 +73,24 @@ class MultiAxisLoop:
         self._open = False
         self._observes = len(self.numerical.observed) > 0
         self.record = self._new_record()
+
+    def _tuners(self, scenario: MultiAxisScenario, period: float) -> list[AutoTuner]:
+        if scenario.ilc_coupling == "mimo":
+            raise ConfigError("ilc.tuning = 'auto' tunes each axis on its own: not with ilc_coupling = 'mimo'")
+        sp = scenario.specimen
+        if sp.model == "coupled":
+            assert sp.coupled is not None
+            k, _, m = sp.coupled.matrices()
+            specimen = [(float(m[j, j]), float(k[j, j])) for j in range(self.n)]
+        else:
+            specimen = [(sp.contact.mass_kg, sp.contact.stiffness_n_per_m)] * self.n
+        tuners = []
+        for j, a in enumerate(self.axes):
+            t = AutoTuner(scenario.axis_ilc(a), period, scenario.kp, specimen_mass_kg=specimen[j][0],
+                          specimen_stiffness_n_per_m=specimen[j][1], npc_t_lp_s=scenario.axis_npc(a).t_lp_s)
+            t.receptance = interface_receptance(scenario, t.frequencies())[:, j, j]
+            tuners.append(t)
+        return tuners
 
     def _new_record(self) -> MultiAxisRecord:
         s, c, n = self.scenario.trial_steps, self.cycles, self.n
@@ -182,15 +209,40 @@ class MultiAxisLoop:
         rec = self.record
         self._open = False
         self.trial += 1
+        self._compensator_was_settling = any(c.settling for c in self.compensators)
         for comp in self.compensators:
             comp.end_trial()
         if self.learnable(rec):
+            if self.tuners is not None:
+                self._learn_self_tuned(rec)
+                return rec
             e = rec.e_track[: rec.cycles_done]
             if self.mimo is not None:
                 e = self.mimo.learning_error(rec)
             for j, ilc in enumerate(self.ilc):
                 ilc.update(e[:, j])
         return rec
+
+    def _learn_self_tuned(self, rec: MultiAxisRecord) -> None:
+        """Eq. 1 on each axis through its self-tuning ILC: identified and designed from the first
+        trial it can learn from, a growing error held or rolled back (as the one-axis loop does)."""
+        assert self.tuners is not None
+        comparable = not self._compensator_was_settling
+        for j, (tuner, ilc) in enumerate(zip(self.tuners, self.ilc)):
+            view = axis_record(rec, j)
+            static = float(self.force_static[j])
+            if tuner.identified is None:
+                tuner.design(self.trial, identify(view, static, self.dt))
+                self.align[j] = tuner.align
+                apply_design(tuner, ilc, self.npc[j])
+            e, delay = learning_error(view, self.align[j], self.measurement_delay_s[j], self._delay_estimates[j],
+                                      static, self.dt)
+            if delay is not None:
+                self.measurement_delay_s[j] = delay
+            scale = float(np.max(np.abs(view.z_cycle[: rec.cycles_done])))
+            e_rms = float(np.sqrt(np.mean(e * e)) / scale) if scale > 0 else 0.0
+            if judge_trial(tuner, ilc, self.trial, e_rms, view.delta_ilc, comparable):
+                ilc.update(e)
 
     def abort_trial(self) -> MultiAxisRecord:
         """Close the trial without learning from it."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..model.axes import is_rotation
+from .record import TrialRecord
 
 
 @dataclass
@@ -96,6 +97,18 @@ class MultiAxisRecord:
     def npc_energy(self, dt: float) -> np.ndarray:
         n = self.steps_done
         return np.sum(self.force_damping[:n] * self.zdot[:n], axis=0) * dt
+
+
+def axis_record(rec: MultiAxisRecord, j: int) -> TrialRecord:
+    """Axis ``j`` of a multi-axis record as a one-axis :class:`~rthshil.control.record.TrialRecord`
+    (views, no copies): what the one-axis analyses (the self-tuning ILC's identification, the
+    delay-aware error) take."""
+    s, c = len(rec.t_step), len(rec.t_cycle)
+    return TrialRecord(rec.t_step, rec.z[:, j], rec.zdot[:, j], rec.force_meas[:, j], rec.force_damping[:, j],
+                       rec.force_ad[:, j], np.zeros(s), rec.t_cycle, rec.z_cycle[:, j], rec.z_meas[:, j],
+                       rec.e_track[:, j], rec.z_command[:, j], rec.delta_ilc[:, j], np.ones(c, dtype=bool),
+                       float(rec.force_start[j]), rec.every, rec.cycles_done, rec.steps_done, rec.command_clipped,
+                       rec.faults)
 
 
 def columns(axes: tuple[str, ...]) -> list[str]:

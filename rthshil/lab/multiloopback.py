@@ -26,7 +26,7 @@ from ..rsi.listener import Listener
 from ..rsi.multirths import MultiAxisRthsTask, at_period
 from ..rsi.server import RsiServer
 from ..rsi.settings import ForceChannel, TrialHealth
-from ..studies.multivirtual import MultiAxisCampaign
+from ..studies.multivirtual import MultiAxisCampaign, ilc_decisions
 from ..transfer.settings import TransferSettings
 from .emulated import EmulatedLab
 from .loopback import LOOPBACK_FORCE_FAULT_S, LoopbackFault, LoopbackResult, TrialMarks
@@ -74,7 +74,8 @@ async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: Transfe
         sum(r.simulated_s for r in driver.results), time.perf_counter() - t_wall,
         any(not (r.stable or r.repeated) for r in driver.results), task.fault or server.fault,
         mimo=None if mimo is None or mimo.loop is None else mimo.loop.summary(), ilc_coupling=scenario.ilc_coupling,
-        extra={"uncommanded_axes": uncommanded(scenario.axes, emu_summary.get("max_offset"))})
+        extra={"uncommanded_axes": uncommanded(scenario.axes, emu_summary.get("max_offset")),
+               **ilc_decisions(task.loop)})  # type: ignore[arg-type]
     return LoopbackResult(campaign, marks[0].late, marks[0].p99_us, run.server_summary, emu_summary,
                           run.sensor_summary, period.cycle_ms)
 

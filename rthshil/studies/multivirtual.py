@@ -107,7 +107,14 @@ class MultiAxisExperiment:
                                  steps * self.dt, time.perf_counter() - t_wall,
                                  any(not r.stable for r in driver.results), self.fault, self.plant.limit_violations,
                                  None if mimo is None or mimo.loop is None else mimo.loop.summary(),
-                                 self.scenario.ilc_coupling)
+                                 self.scenario.ilc_coupling, extra=ilc_decisions(self.loop))
+
+
+def ilc_decisions(loop: MultiAxisLoop) -> dict:
+    """``ilc.tuning = "auto"``: what each axis' tuner did, trial by trial."""
+    if loop.tuners is None:
+        return {}
+    return {"ilc_decisions": {a: list(t.decisions) for a, t in zip(loop.axes, loop.tuners)}}
 
 
 def run_multi_axis_campaign(scenario: MultiAxisScenario, transfer: TransferSettings, trials: int,

@@ -74,3 +74,21 @@ def test_mimo_is_at_least_as_good_as_decentralised(three_axes):
     assert mimo.mimo is not None and mimo.mimo["delay_ms"][0] > 0
     for axis in ("x", "y", "z"):
         assert mimo.trials[-1].e_rms_rel_axes[axis] <= 1.02 * dec.trials[-1].e_rms_rel_axes[axis]
+
+
+def test_self_tuning_ilc_on_every_axis():
+    """``ilc.tuning = "auto"``: each axis identified and designed on its own, every axis learning."""
+    sc = apply_overrides(load_multi_axis_scenario("kist-table1-3d"), {"ilc.tuning": "auto"})
+    transfer = TransferSettings.of_defaults(sc.transfer, "kr16")
+    exp = MultiAxisExperiment(sc, transfer)
+    campaign = exp.run(6)
+    assert all(t.stable for t in campaign.trials)
+    assert exp.loop.tuners is not None
+    for axis, tuner in zip(sc.axes, exp.loop.tuners):
+        assert tuner.decisions and tuner.decisions[0]["reason"] == "identified", axis
+        assert tuner.fc is not None and tuner.lead_s > 0
+    first, last = campaign.trials[0].e_rms_rel_axes, campaign.trials[-1].e_rms_rel_axes
+    for axis in ("x", "y", "z"):
+        assert last[axis] < 0.6 * first[axis], axis
+    with pytest.raises(Exception, match="not with ilc_coupling"):
+        MultiAxisExperiment(apply_overrides(sc, {"ilc_coupling": "mimo"}), transfer)
