@@ -51,5 +51,14 @@ def accuracy(args: argparse.Namespace) -> int:
 
 
 def scenario(args: argparse.Namespace) -> int:
+    """The scenario as TOML: a one-axis or a multi-axis one (``kist-table1-3d``, ``marths-*``)."""
+    from ..model.multiscenario import is_multi_axis, load_multi_axis_scenario
+    from ..model.overrides import apply_overrides, parse_assignments
+
+    if is_multi_axis(args.scenario):
+        sc = load_multi_axis_scenario(args.scenario)
+        overrides = parse_assignments(args.set)
+        print(dump_toml(to_mapping(apply_overrides(sc, overrides) if overrides else sc)), end="")
+        return 0
     print(dump_toml(to_mapping(scenario_from_args(args))), end="")
     return 0
