@@ -106,11 +106,13 @@ def run_point(point: Point) -> dict:
     J: dict[str, list | None] = {}
     if not diverged:
         period = sc.solver.command_period_s
-        c = rec.cycles_done
         ref = reference_response(sc.excitation.ground_motion(), dt=sc.solver.dt_s)
         every = sc.solver.command_every
-        ref_axes = np.column_stack([ref.x_m, ref.theta_rad])[::every][:c]
-        ref_floors = ref.floors_m[1:, ::every].T[:c]
+        ref_axes = np.column_stack([ref.x_m, ref.theta_rad])[::every]
+        ref_floors = ref.floors_m[1:, ::every].T
+        # the trial runs on to a whole command period; the reference ends with the record
+        c = min(rec.cycles_done, len(ref_axes), len(hybrid.z))
+        ref_axes, ref_floors = ref_axes[:c], ref_floors[:c]
         for j, axis in enumerate(sc.axes):
             floors = (rec.observed[:c], ref_floors) if axis == "x" else None
             J[AXIS_NAMES[axis]] = _finite(axis_criteria(rec.z_cycle[:c, j], rec.z_meas[:c, j], hybrid.z[:c, j],

@@ -74,3 +74,13 @@ def test_benchmark_command_writes_its_table(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "rthshil", "benchmark", "marths", "--controller", "pid",
                           "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "unknown pid" in bad.stderr
+
+
+def test_a_record_that_is_no_whole_number_of_cycles(tmp_path):
+    """The trial runs on to a whole command period; the criteria stop where the record does."""
+    t = np.arange(0.0, 6.0025, 0.005)  # 6.0 s in 5 ms steps: 1500.6 cycles of 4 ms
+    acc = np.where(t > 1.0, 2.0 * np.sin(2 * np.pi * 2.0 * t) * np.exp(-0.3 * (t - 1.0)), 0.0)
+    path = tmp_path / "short.csv"
+    np.savetxt(path, np.column_stack([t, acc]), delimiter=",", header="t_s,acc_m_s2")
+    (row,) = run_point(Point(str(path), "none", 0, trials=1))["runs"]
+    assert not row["diverged"] and row["J"]["x"][1] is not None and row["J"]["theta"][1] > 0
