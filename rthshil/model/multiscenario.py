@@ -38,7 +38,7 @@ from ..base.config import ConfigError, from_mapping, load_toml
 from .axes import checked_axes, is_rotation
 from .coupled import CoupledSpecimenSettings, checked_matrix
 from .groundmotion import GroundMotion, load_ground_motion
-from .scenario import SolverSettings, SpecimenSettings
+from .scenario import SolverSettings, SpecimenSettings, TrialTiming
 from .settings import CompensatorSettings, IlcSettings, NpcSettings, TransferDefaults
 
 
@@ -128,7 +128,7 @@ class MultiSpecimen:
 
 
 @dataclass(frozen=True)
-class MultiAxisScenario:
+class MultiAxisScenario(TrialTiming):
     name: str
     axes: tuple[str, ...] = ("x", "y", "z")
     g: float = 9.81
@@ -213,18 +213,6 @@ class MultiAxisScenario:
     @property
     def n(self) -> int:
         return len(self.axes)
-
-    @property
-    def trial_cycles(self) -> int:
-        return math.ceil(self.excitation.period_s / self.solver.command_period_s - 1e-9)
-
-    @property
-    def trial_steps(self) -> int:
-        return self.trial_cycles * self.solver.command_every
-
-    @property
-    def trial_duration_s(self) -> float:
-        return self.trial_steps * self.solver.dt_s
 
     @property
     def z_index(self) -> int | None:

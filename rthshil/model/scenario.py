@@ -220,8 +220,32 @@ class SolverSettings:
         return self.dt_s * self.command_every
 
 
+class TrialTiming:
+    """A trial's length from the scenario's ``excitation.period_s`` and ``solver`` (one-axis and
+    multi-axis scenarios alike: both dataclasses have those fields)."""
+
+    @property
+    def trial_cycles(self) -> int:
+        """Command cycles in one trial: the excitation period in whole command periods.
+
+        1000 at the paper's 4 ms. When the period is not a whole number of command periods
+        (4 s at a 12 ms RSI cycle: 333.3), the trial runs on to the next whole cycle (334,
+        4.008 s), so that every command period integrates the same number of steps.
+        """
+        return math.ceil(self.excitation.period_s / self.solver.command_period_s - 1e-9)
+
+    @property
+    def trial_steps(self) -> int:
+        """Integrator steps in one trial (4000 at 1 kHz and 4 ms)."""
+        return self.trial_cycles * self.solver.command_every
+
+    @property
+    def trial_duration_s(self) -> float:
+        return self.trial_steps * self.solver.dt_s
+
+
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(TrialTiming):
     name: str
     g: float = 9.81
     excitation: Excitation = field(default_factory=Excitation)
@@ -260,28 +284,9 @@ class Scenario:
 
     # -- derived quantities -------------------------------------------------------------
     @property
-    def trial_cycles(self) -> int:
-        """Command cycles in one trial: the excitation period in whole command periods.
-
-        1000 at the paper's 4 ms. When the period is not a whole number of command periods
-        (4 s at a 12 ms RSI cycle: 333.3), the trial runs on to the next whole cycle (334,
-        4.008 s), so that every command period integrates the same number of steps.
-        """
-        return math.ceil(self.excitation.period_s / self.solver.command_period_s - 1e-9)
-
-    @property
     def period(self) -> CommandPeriod:
         """The command period: ``solver.command_every`` steps of ``solver.dt_s``."""
         return CommandPeriod(self.solver.command_period_s, self.solver.dt_s)
-
-    @property
-    def trial_steps(self) -> int:
-        """Integrator steps in one trial (4000 at 1 kHz and 4 ms)."""
-        return self.trial_cycles * self.solver.command_every
-
-    @property
-    def trial_duration_s(self) -> float:
-        return self.trial_steps * self.solver.dt_s
 
     @property
     def has_reference(self) -> bool:
