@@ -38,13 +38,15 @@ async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: Transfe
                                   period: CommandPeriod = DEFAULT_PERIOD, record: str | None = None,
                                   settle_s: float = 0.5, return_s: float = 1.0, progress=None, timeout: int = 100,
                                   health: TrialHealth = TrialHealth(), with_reference: bool = True,
-                                  monitor: Callable[[RsiServer, Emulator], Listener] | None = None) -> LoopbackResult:
-    """Trials of a multi-axis ``scenario`` on the emulated ``transfer`` system at the RSI ``period``."""
+                                  monitor: Callable[[RsiServer, Emulator], Listener] | None = None,
+                                  force: ForceChannel | None = None) -> LoopbackResult:
+    """Trials of a multi-axis ``scenario`` on the emulated ``transfer`` system at the RSI ``period``;
+    ``force``: the sensor channel's sample-age rules (default: the one-axis loopback's)."""
     scenario = transfer.applied_to(scenario)
     sc = at_period(scenario, period)
     reference = multi_axis_reference(sc)
     lab = EmulatedLab(transfer, period, "cartesian", timeout, sensor_range=sensor_rating(reference))
-    force = ForceChannel(fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
+    force = force or ForceChannel(fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
     reference = reference if with_reference else None
     task = MultiAxisRthsTask(scenario, lab.sensor, trials, settle_s, return_s, force, period=period, health=health,
                              reference=reference)

@@ -93,6 +93,9 @@ class MultiAxisRthsTask(RthsTask):
                 out[j] = self._turn[i - 3]
         return out
 
+    def _no_row(self) -> tuple[float, ...]:
+        return (math.nan, 0, -1, *([math.nan] * (5 * len(self.axes))))
+
     def _idle_row(self) -> tuple[float, ...]:
         return (PHASE_CODES[self.driver.phase], self.driver.trial, -1, *([math.nan] * (5 * len(self.axes))))
 

@@ -38,7 +38,7 @@ from .axis import AxisCorrection
 from .forces import ForceSteps
 from .forcesource import ForceSource, sensor_status
 from .settings import JOINTS, ForceChannel, TrialHealth
-from .tasks import NAN, ZERO, Progress
+from .tasks import NAN, NO_ROW, ZERO, Progress
 
 log = logging.getLogger("rthshil.task")
 
@@ -86,7 +86,7 @@ class RthsTask:
         self.z0 = self.loop.z0
         self.fault: str | None = None
         self.forces = forces
-        self._row: tuple[float, ...] = self._idle_row()
+        self._row: tuple[float, ...] = self._no_row()
         self.spoiled_trials = 0  # trials the host spoiled (a stale sensor, a starved host): against max_repeats
         self.health = health
         steps = self.scenario.trial_steps
@@ -222,6 +222,10 @@ class RthsTask:
     def _measured(self, pose: tuple[float, ...]) -> float:
         """The interface's measured position from RIst (mm): its Z, in m."""
         return pose[2] * 1e-3
+
+    def _no_row(self) -> tuple[float, ...]:
+        """The record row before the first cycle (no phase yet)."""
+        return NO_ROW
 
     def _idle_row(self) -> tuple[float, ...]:
         """The record row of a cycle outside a trial (its physics columns NaN)."""
