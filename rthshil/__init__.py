@@ -6,6 +6,9 @@ The public API, by what it holds (imported on first use):
   :class:`TrialDriver`, :class:`TrialResult`, :class:`Plant`, :class:`VerticalMotion`,
   :class:`CartesianMotion`, :func:`make_actuator`, :func:`reference_solution`;
 * the harnesses: :class:`VirtualExperiment`, :func:`run_campaign`, :func:`run_loopback`;
+* several axes: :class:`MultiAxisScenario`, :func:`load_multi_axis_scenario`,
+  :class:`MultiAxisLoop`, :class:`MultiAxisExperiment`, :func:`run_multi_axis_campaign`,
+  :func:`run_multi_axis_loopback`;
 * the RSI server: see :mod:`rthshil.rsi`.
 
 The package's folders are its layers, lowest first: ``base``, ``model``, ``control`` and
@@ -29,6 +32,10 @@ _EXPORTS = {
     "VirtualExperiment": ".studies.virtual", "run_campaign": ".studies.virtual",
     "run_loopback": ".lab.loopback",
     "ForceSource": ".rsi.forcesource",
+    # several axes (docs/multiaxis.md)
+    "MultiAxisScenario": ".model.multiscenario", "load_multi_axis_scenario": ".model.multiscenario",
+    "MultiAxisLoop": ".control.multiaxis", "MultiAxisExperiment": ".studies.multivirtual",
+    "run_multi_axis_campaign": ".studies.multivirtual", "run_multi_axis_loopback": ".lab.multiloopback",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__ = lazy_exports(__name__, _EXPORTS)
