@@ -168,3 +168,32 @@ def controller_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def _with(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
     return apply_overrides(scenario, overrides) if overrides else scenario
+
+
+def health_from_args(args: argparse.Namespace):
+    """The loopback's ``--max-late-share``, ``--max-stale-share``, ``--max-late-run-ms`` as a
+    :class:`~rthshil.rsi.settings.TrialHealth`."""
+    from ..rsi.settings import TrialHealth
+
+    return TrialHealth(args.max_late_share, args.max_stale_share, args.max_late_run_ms * 1e-3)
+
+
+def run_job(job, launcher, args: argparse.Namespace):
+    """Run a loopback's coroutine; on a fault say it in one line, write what the run's parts
+    reported to ``--json`` and return None. The monitor is closed either way."""
+    import asyncio
+    import sys
+
+    from ..base.jsonfile import write_json
+    from ..lab.loopback import LoopbackFault
+
+    try:
+        return asyncio.run(job)
+    except LoopbackFault as exc:
+        print(f"rthshil loopback: {exc}", file=sys.stderr)
+        if exc.summary is not None and args.json:
+            write_json(args.json, exc.summary | ({"monitor": launcher.summary()} if launcher else {}))
+        return None
+    finally:
+        if launcher is not None:
+            launcher.close()

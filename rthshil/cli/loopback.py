@@ -19,8 +19,10 @@ from .common import (
     add_scenario_args,
     add_touch_off_arg,
     controlled_scenario,
+    health_from_args,
     monitor_launcher,
     period_from_args,
+    run_job,
 )
 
 
@@ -62,10 +64,8 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import asyncio
-
     from ..control.trials import print_progress
-    from ..lab.loopback import LoopbackFault, loopback_transfer, run_loopback
+    from ..lab.loopback import loopback_transfer, run_loopback
     from ..model.multiscenario import is_multi_axis
 
     if is_multi_axis(args.scenario):
@@ -99,21 +99,12 @@ def run(args: argparse.Namespace) -> int:
 
         def monitor(server, emulator):
             return launcher.start(server, scenario.name, reference)
-    try:
-        result = asyncio.run(run_loopback(scenario, transfer, args.trials, period, args.record, args.settle_s,
-                                          args.return_s, None if args.quiet else print_progress,
-                                          timeout=args.timeout, space=args.space, monitor=monitor,
-                                          health=TrialHealth(args.max_late_share, args.max_stale_share,
-                                                             args.max_late_run_ms * 1e-3),
-                                          touch_off=args.touch_off))
-    except LoopbackFault as exc:
-        print(f"rthshil loopback: {exc}", file=sys.stderr)
-        if exc.summary is not None and args.json:
-            write_json(args.json, exc.summary | ({"monitor": launcher.summary()} if launcher else {}))
+    result = run_job(run_loopback(scenario, transfer, args.trials, period, args.record, args.settle_s,
+                                  args.return_s, None if args.quiet else print_progress,
+                                  timeout=args.timeout, space=args.space, monitor=monitor,
+                                  health=health_from_args(args), touch_off=args.touch_off), launcher, args)
+    if result is None:
         return 1
-    finally:
-        if launcher is not None:
-            launcher.close()
     out = result.as_dict()
     if launcher is not None:
         out["monitor"] = launcher.summary()

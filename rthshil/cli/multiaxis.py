@@ -9,7 +9,7 @@ import time
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
 from ..control.trials import TrialResult
-from .common import controller_overrides, monitor_launcher, options_for, period_from_args
+from .common import controller_overrides, health_from_args, monitor_launcher, options_for, period_from_args, run_job
 
 
 def _unsupported(args: argparse.Namespace, loopback: bool = False) -> list[str]:
@@ -88,11 +88,8 @@ def run_multi_axis_virtual(args: argparse.Namespace) -> int:
 
 
 def run_multi_axis_loopback_cli(args: argparse.Namespace) -> int:
-    import asyncio
-
-    from ..lab.loopback import LoopbackFault, loopback_transfer
+    from ..lab.loopback import loopback_transfer
     from ..lab.multiloopback import run_multi_axis_loopback
-    from ..rsi.settings import TrialHealth
 
     bad = _unsupported(args, loopback=True)
     if bad:
@@ -111,19 +108,12 @@ def run_multi_axis_loopback_cli(args: argparse.Namespace) -> int:
     if launcher is not None:
         def monitor(server, emulator):
             return launcher.start(server, scenario.name, None)
-    try:
-        result = asyncio.run(run_multi_axis_loopback(
-            scenario, transfer, args.trials, period, args.record, args.settle_s, args.return_s,
-            None if args.quiet else print_trial, timeout=args.timeout, monitor=monitor,
-            health=TrialHealth(args.max_late_share, args.max_stale_share, args.max_late_run_ms * 1e-3)))
-    except LoopbackFault as exc:
-        print(f"rthshil loopback: {exc}", file=sys.stderr)
-        if exc.summary is not None and args.json:
-            write_json(args.json, exc.summary)
+    result = run_job(run_multi_axis_loopback(
+        scenario, transfer, args.trials, period, args.record, args.settle_s, args.return_s,
+        None if args.quiet else print_trial, timeout=args.timeout, monitor=monitor, health=health_from_args(args)),
+        launcher, args)
+    if result is None:
         return 1
-    finally:
-        if launcher is not None:
-            launcher.close()
     out = result.as_dict()
     if launcher is not None:
         out["monitor"] = launcher.summary()

@@ -47,16 +47,13 @@ class MultiAxisRecord:
         step the command was computed with, at k = 0 the start's)."""
         i = k * self.every - 1
         if k == 0:
-            f, fd = self.force_start, np.zeros(len(self.axes))
+            f, fd = self.force_start.tolist(), [0.0] * len(self.axes)
         elif i < self.steps_done:
-            f, fd = self.force_meas[i], self.force_damping[i]
+            f, fd = self.force_meas[i].tolist(), self.force_damping[i].tolist()
         else:
-            f = fd = np.full(len(self.axes), np.nan)
-        out: list[float] = [float(self.t_cycle[k])]
-        for j in range(len(self.axes)):
-            out += [float(self.z_cycle[k, j]), float(self.z_command[k, j]), float(self.z_meas[k, j]), float(f[j]),
-                    float(fd[j])]
-        return tuple(out)
+            f = fd = [math.nan] * len(self.axes)
+        columns = zip(self.z_cycle[k].tolist(), self.z_command[k].tolist(), self.z_meas[k].tolist(), f, fd)
+        return (float(self.t_cycle[k]), *(v for axis in columns for v in axis))
 
     def moved(self) -> np.ndarray:
         """max |z - z0| per axis over the trial's cycles (m, rad)."""

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -68,16 +69,30 @@ class ToolFrame:
         f = np.asarray(sensor_in_base, dtype=float).T @ np.array([0.0, 0.0, -self.tool_mass_kg * self.g])
         return np.concatenate([f, np.cross(np.asarray(self.tool_com_m, dtype=float), f)])
 
+    @cached_property
+    def to_tool(self) -> np.ndarray:
+        """The 6 x 6 move of a sensor wrench to the tool frame: ``f = R f_s``, ``m = R m_s + p x f``
+        (``p`` the sensor's origin in the tool frame)."""
+        r = self.rotation
+        px, py, pz = self.sensor_offset_m
+        skew = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]])
+        out = np.zeros((6, 6))
+        out[:3, :3] = out[3:, 3:] = r
+        out[3:, :3] = skew @ r
+        return out
+
+    def affine(self, sensor_in_base: np.ndarray, rotation_at_tare: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``A``, ``c`` with :meth:`interface_wrench` ``= A w + c`` at this orientation and tare (the
+        tool's weight change is the constant): worked out once per orientation, applied per sample."""
+        a = self.to_tool
+        return a, -(a @ (self.weight_wrench(sensor_in_base) - self.weight_wrench(rotation_at_tare)))
+
     def interface_wrench(self, sensor_wrench: np.ndarray, sensor_in_base: np.ndarray,
                          rotation_at_tare: np.ndarray) -> np.ndarray:
         """The specimen's wrench at the interface, in the tool's axes about its origin: the reading
         less the change of the tool's weight since the tare, moved to the tool frame."""
-        w = np.asarray(sensor_wrench, dtype=float) - (self.weight_wrench(sensor_in_base)
-                                                       - self.weight_wrench(rotation_at_tare))
-        r = self.rotation
-        f = r @ w[:3]
-        m = r @ w[3:] + np.cross(np.asarray(self.sensor_offset_m, dtype=float), f)
-        return np.concatenate([f, m])
+        a, c = self.affine(sensor_in_base, rotation_at_tare)
+        return a @ np.asarray(sensor_wrench, dtype=float) + c
 
     @staticmethod
     def components(wrench_tool: np.ndarray, axes: tuple[str, ...]) -> np.ndarray:

@@ -60,20 +60,18 @@ class AxesForceChannel:
         return cache[1] @ np.asarray(wrench, dtype=float) + cache[2]
 
     def _affine(self, turn: tuple | None) -> tuple[np.ndarray, np.ndarray]:
-        """``M``, ``c`` with ``F' = M w + c`` at this orientation (the steps of :meth:`force`'s
-        docstring, linear in the wrench: the tool's weight change is the constant)."""
+        """``M``, ``k`` with ``F' = M w + k`` at this orientation (the steps of :meth:`force`'s
+        docstring, linear in the wrench: the tool's weight change is in the constant)."""
         tool = self.channel.tool
-        eye = np.eye(6)
+        to_tool, c = np.eye(6), np.zeros(6)  # the sensor's axes are the tool's
         if turn is None:
-            r_bt, to_tool, weight = np.eye(3), eye, np.zeros(6)
-        elif tool is not None:
-            # tool.interface_wrench(w) = A (w - (W(now) - W(tare))), A its sensor-to-tool move
-            to_tool = np.column_stack([tool.interface_wrench(e, turn[0], turn[0]) for e in eye])
-            weight = tool.weight_wrench(turn[0]) - tool.weight_wrench(turn[1])
+            r_bt = np.eye(3)
+        elif tool is not None:  # tool.interface_wrench(w) = A w + c at this orientation
+            to_tool, c = turn[2:4] if len(turn) > 2 else tool.affine(turn[0], turn[1])
             r_bt = turn[0] @ tool.rotation.T  # base <- tool
         else:
-            r_bt, to_tool, weight = turn[0], eye, np.zeros(6)
+            r_bt = turn[0]
         to_base = np.zeros((6, 6))
         to_base[:3, :3] = to_base[3:, 3:] = r_bt
-        m = -(to_base @ to_tool)[self._index]
-        return m, self._offsets - m @ weight
+        idx = self._index
+        return -(to_base @ to_tool)[idx], self._offsets - (to_base @ c)[idx]

@@ -50,7 +50,8 @@ class SensorTurn:
             r = abc_rotation(*(math.radians(v) for v in abc)) @ self._rotation  # base <- tool <- sensor
             if self._tare is None:
                 self._tare = r
-            self.now = (r, self._tare)
+            # with a tool, its affine map at this orientation too: the channels apply it per sample
+            self.now = (r, self._tare) + (self.tool.affine(r, self._tare) if self.tool is not None else ())
 
 
 class ForceSteps:

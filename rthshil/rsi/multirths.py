@@ -29,7 +29,7 @@ from ..model.axes import AXES, TO_BOUNDARY
 from ..model.multireference import MultiAxisReference
 from ..model.multiscenario import MultiAxisScenario
 from ..model.period import DEFAULT_PERIOD, CommandPeriod
-from ..model.rotations import abc_rotation, kuka_abc_deg
+from ..model.rotations import kuka_abc_deg
 from .axesforces import AxesForceChannel
 from .forces import ForceSteps
 from .forcesource import ForceSource
@@ -65,8 +65,7 @@ class MultiAxisRthsTask(RthsTask):
         self._pose_index = [AXES.index(a) for a in self.axes]
         self._to_si = np.array([1.0 / TO_BOUNDARY[a] for a in self.axes])
         self._turns = [(j, i) for j, i in enumerate(self._pose_index) if i >= 3]  # the rotation axes
-        self._r_first: np.ndarray | None = None
-        self._last_abc: tuple[float, ...] | None = None
+        self._turn_of: tuple | None = None  # the orientation the turn below is of
         self._turn = [0.0, 0.0, 0.0]
         self.loop = MultiAxisLoop(self.scenario, command_limit_m, command_limit_rad)  # type: ignore[assignment]
         self.channel = AxesForceChannel(self.axes, tuple(self.scenario.static_interface_force_n.tolist()), force)
@@ -79,16 +78,15 @@ class MultiAxisRthsTask(RthsTask):
         """RIst on the scenario's axes, in SI (m, rad). A rotation axis is the turn of the tool's
         orientation since the first pose seen, about the Base's axes (what RKorr A, B, C ask for:
         KUKA's angles of ``R_now R_first^T``), not a difference of RIst's angles, which a start
-        pose such as A = -180, C = -180 would flip."""
+        pose such as A = -180, C = -180 would flip. The orientations are the force path's
+        (:class:`~rthshil.rsi.forces.SensorTurn`, updated from this datagram before), the turn
+        worked out once per new one."""
         out = np.array([pose[i] for i in self._pose_index]) * self._to_si
         if self._turns:
-            abc = pose[3:6]
-            if abc != self._last_abc:  # the turn, worked out once per new orientation
-                self._last_abc = abc
-                r = abc_rotation(*(math.radians(v) for v in abc))
-                if self._r_first is None:
-                    self._r_first = r
-                self._turn = [math.radians(v) for v in kuka_abc_deg(r @ self._r_first.T)]
+            now = self.forces.turn.now
+            if now is not None and now is not self._turn_of:
+                self._turn_of = now
+                self._turn = [math.radians(v) for v in kuka_abc_deg(now[0] @ now[1].T)]
             for j, i in self._turns:
                 out[j] = self._turn[i - 3]
         return out
@@ -102,8 +100,8 @@ class MultiAxisRthsTask(RthsTask):
     def _correction(self, zad) -> tuple[float, ...]:
         """The command per axis as RKorr (mm, deg), the other axes zero."""
         out = [0.0] * 6
-        for j, i in enumerate(self._pose_index):
-            out[i] = float(zad[j] - self.z0[j]) / self._to_si[j]
+        for i, v in zip(self._pose_index, ((np.asarray(zad) - self.z0) / self._to_si).tolist()):
+            out[i] = v
         return tuple(out)
 
     def summary(self) -> dict:

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from ..base.config import ConfigError, from_mapping, load_toml
 from ..model.period import CommandPeriod
 from ..model.toolframe import ToolFrame
@@ -94,10 +96,13 @@ class ForceChannel:
 
     def force(self, wrench, turn: tuple | None = None) -> float:
         """F' (N) of a sensor wrench. ``turn``: (the sensor's orientation in the base now, at the
-        tare), needed with a ``tool``."""
+        tare[, the tool's affine map there]), needed with a ``tool``; the map
+        (:meth:`ToolFrame.affine`, as :class:`~rthshil.rsi.forces.SensorTurn` gives it once per
+        orientation) saves working it out per sample."""
         if self.tool is None or turn is None:
             return self.sign * wrench[self.component] + self.offset_n
-        return self.sign * float(self.tool.interface_wrench(wrench, turn[0], turn[1])[self.component]) + self.offset_n
+        a, c = turn[2:4] if len(turn) > 2 else self.tool.affine(turn[0], turn[1])
+        return self.sign * (float(np.dot(a[self.component], wrench)) + float(c[self.component])) + self.offset_n
 
     def __post_init__(self) -> None:
         if self.component not in range(6):
