@@ -1,0 +1,72 @@
+"""The multi-axis rths task under a lost link and a dead sensor: the trial is aborted, nothing is
+learned from it, the robot is held (in the task, as the one-axis task does)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ftsensor.driver import Sample
+from rthshil.model.multiscenario import load_multi_axis_scenario
+from rthshil.model.overrides import apply_overrides
+from rthshil.protocol.codec import RobDecoder
+from rthshil.protocol.ethernet import default_config_path, load_ethernet_config
+from rthshil.rsi.multirths import MultiAxisRthsTask
+
+ROB = ('<Rob Type="KUKA">\r\n<RIst X="1200.00000" Y="0.00000" Z="{z:.5f}" A="-180.00000" B="0.00000" '
+       'C="-180.00000"/>\r\n<RSol X="1200.00000" Y="0.00000" Z="900.00000" A="-180.00000" B="0.00000" '
+       'C="-180.00000"/>\r\n<Delay D="0"/>\r\n<IPOC>{ipoc}</IPOC>\r\n</Rob>\r\n')
+
+
+class Sensor:
+    """A sensor that answers with a fresh zero wrench, until it dies."""
+
+    def __init__(self):
+        self.dead_after: float | None = None
+
+    def valid_sample_at(self, t):
+        if self.dead_after is not None and t > self.dead_after:
+            return Sample(self.dead_after, 0.0002, (0.0,) * 6, (0,) * 6, 0, 0)
+        return Sample(t - 0.0003, 0.0002, (0.0,) * 6, (0,) * 6, 0, 0)
+
+
+def drive(task, sensor, cycles, start=0):
+    dec = RobDecoder(load_ethernet_config(default_config_path("cartesian")))
+    out = []
+    for i in range(start, start + cycles):
+        msg = dec.decode(ROB.format(ipoc=1000 + 4 * i, z=900.0).encode())
+        out.append(task.on_cycle(msg, i * 0.004, 1, time.monotonic()))
+    return out
+
+
+def task_of(sensor):
+    sc = apply_overrides(load_multi_axis_scenario("kist-table1-3d"), {"excitation.frequency_hz": 2.0})
+    return MultiAxisRthsTask(sc, sensor, trials=3, settle_s=0.02, return_s=0.02)
+
+
+def test_a_lost_link_mid_trial_aborts_it_unlearned():
+    sensor = Sensor()
+    task = task_of(sensor)
+    corrections = drive(task, sensor, 40)
+    assert task.phase == "trial"
+    assert all(len(c) == 6 and c[3:] == (0.0, 0.0, 0.0) for c in corrections)  # no turn asked
+    task.on_link_lost()
+    assert task.fault is not None and "link lost" in task.fault
+    assert task.results[-1].reason == "link lost" and not task.results[-1].learned
+    assert all(np.all(ilc.delta == 0.0) for ilc in task.loop.ilc)
+
+
+def test_a_dead_sensor_spoils_the_trial_and_it_runs_again():
+    sensor = Sensor()
+    task = task_of(sensor)
+    drive(task, sensor, 40)
+    assert task.phase == "trial"
+    sensor.dead_after = time.monotonic()
+    time.sleep(0.08)  # older than the force's fault_after_s (50 ms)
+    drive(task, sensor, 2, start=40)
+    spoiled = [r for r in task.results if r.repeated]
+    assert spoiled and not spoiled[0].learned and "force sensor" in spoiled[0].reason
+    assert all(np.all(ilc.delta == 0.0) for ilc in task.loop.ilc)
+    assert task.record_row()[0] != 1  # out of the trial: the row's physics are NaN
+    assert np.isnan(task.record_row()[3])
