@@ -114,4 +114,13 @@ class EmulatedLab:
         return LabRun(server, server_summary, emu_summary, self.sensor.summary())
 
 
-__all__ = ["EmulatedLab", "LabRun", "SIMULATED_REPLY_TIMEOUT_S"]
+def cut_short(finished: bool, emulator_summary: dict) -> str | None:
+    """The fault of a run whose emulated controller stopped before the campaign ended (an
+    ``RSITimeout`` after a starved host's late replies, a ``Stop`` it acted on): None if the
+    campaign finished."""
+    if finished:
+        return None
+    return f"the emulated KR C4 stopped before the campaign ended: {emulator_summary.get('stop')}"
+
+
+__all__ = ["EmulatedLab", "LabRun", "SIMULATED_REPLY_TIMEOUT_S", "cut_short"]

@@ -42,7 +42,7 @@ from ..studies.multivirtual import MultiAxisCampaign
 from ..studies.virtual import CampaignResult
 from ..transfer.registry import actuator_kind
 from ..transfer.settings import TransferSettings
-from .emulated import EmulatedLab
+from .emulated import EmulatedLab, cut_short
 
 _channels = itertools.count()
 
@@ -173,7 +173,8 @@ async def run_loopback(scenario: Scenario, transfer: TransferSettings, trials: i
         list(driver.results), driver.last_record, driver.first_record, ref,
         simulated_s=sum(r.simulated_s for r in driver.results),
         wall_s=time.perf_counter() - t_wall, diverged=any(not (r.stable or r.repeated) for r in driver.results),
-        fault=task.fault or server.fault, compensator=driver.loop.compensator.summary(),
+        fault=task.fault or server.fault or cut_short(driver.finished, emu_summary),
+        compensator=driver.loop.compensator.summary(),
         ilc_decisions=None if driver.loop.tuner is None else list(driver.loop.tuner.decisions),
         touch_off=None if driver.touch_off is None else driver.touch_off.summary())
     return LoopbackResult(campaign, marks[0].late, marks[0].p99_us, server_summary, emu_summary, run.sensor_summary,

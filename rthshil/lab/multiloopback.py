@@ -28,7 +28,7 @@ from ..rsi.server import RsiServer
 from ..rsi.settings import ForceChannel, TrialHealth
 from ..studies.multivirtual import MultiAxisCampaign, ilc_decisions
 from ..transfer.settings import TransferSettings
-from .emulated import EmulatedLab
+from .emulated import EmulatedLab, cut_short
 from .loopback import LOOPBACK_FORCE_FAULT_S, LoopbackFault, LoopbackResult, TrialMarks
 
 DEFAULT_RATING = (330.0, 30.0)  # N, N m: the simulated sensor's (ftsensor.simulated.default_calibration)
@@ -74,7 +74,8 @@ async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: Transfe
     campaign = MultiAxisCampaign(
         scenario.name, scenario.axes, transfer, list(driver.results), driver.last_record,  # type: ignore[arg-type]
         sum(r.simulated_s for r in driver.results), time.perf_counter() - t_wall,
-        any(not (r.stable or r.repeated) for r in driver.results), task.fault or server.fault,
+        any(not (r.stable or r.repeated) for r in driver.results),
+        task.fault or server.fault or cut_short(driver.finished, emu_summary),
         mimo=None if mimo is None or mimo.loop is None else mimo.loop.summary(), ilc_coupling=scenario.ilc_coupling,
         extra={"uncommanded_axes": uncommanded(scenario.axes, emu_summary.get("max_offset")),
                **ilc_decisions(task.loop)})  # type: ignore[arg-type]

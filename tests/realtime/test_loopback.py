@@ -91,3 +91,13 @@ def test_bench_latency_fails_when_the_delay_is_not_the_expected_one(tmp_path):
                "--duration", "4", "--json", str(out)])
     d = json.loads(out.read_text())
     assert rc == 1 and d["verdict"] == "FAIL" and abs(d["estimated_delay_ms"] - 16.0) <= 1.0
+
+
+def test_a_controller_that_stops_before_the_campaign_ends_is_a_fault():
+    """An RSITimeout (a starved host's late replies) ends the run early: a fault, exit 1, not a
+    short campaign that looks done."""
+    from rthshil.lab.emulated import cut_short
+
+    stopped = {"stop": "KSS29002 ETHERNET1 return error RSITimeout"}
+    assert cut_short(True, stopped) is None
+    assert "RSITimeout" in cut_short(False, stopped)
