@@ -223,6 +223,10 @@ class HybridLoop:
             self.measurement_delay_s = delay
         return e
 
+    def within(self, limit: float) -> bool:
+        """The numerical interface within ``z0`` +- ``limit`` (m); False once it is NaN."""
+        return abs(self.numerical.z - self.z0) < limit
+
     def learnable(self, rec: TrialRecord) -> bool:
         """A trial Eq. 1 may learn from: complete, every tracking error the PC saw finite and within
         the command bound (a 1e305 m error is finite, and still no measurement of a robot)."""

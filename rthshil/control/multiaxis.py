@@ -34,7 +34,7 @@ from .ilc import IterativeLearningController
 from .ilcauto import AutoTuner, apply_design, identify, judge_trial
 from .mimo import MimoLearning
 from .multirecord import MultiAxisRecord, axis_record
-from .npc import PassivityController
+from .npc import PassivityBank
 
 DEFAULT_LIMITS = {"translation": 0.1, "rotation": math.radians(10.0)}
 
@@ -52,7 +52,7 @@ class MultiAxisLoop:
         self.every = scenario.solver.command_every
         period = scenario.solver.command_period_s
         self.cycles = scenario.trial_cycles + 1
-        self.npc = [PassivityController(scenario.axis_npc(a), self.dt) for a in self.axes]
+        self.npc = PassivityBank([scenario.axis_npc(a) for a in self.axes], self.dt)
         self.ilc = [IterativeLearningController(scenario.axis_ilc(a), self.cycles, period) for a in self.axes]
         self.compensators = [make_compensator(scenario.compensator, period) for _ in self.axes]
         self._compensate = not isinstance(self.compensators[0], NoCompensation)
@@ -99,7 +99,7 @@ class MultiAxisLoop:
         steps = np.zeros((s, 5, n))
         cycles = np.full((c, 4, n), np.nan)
         cycles[:, 0] = 0.0
-        self._steps_block, self._cycles_block = steps, cycles
+        self._steps_flat, self._cycles_flat = steps.reshape(-1), cycles.reshape(-1)  # views
         delta = np.column_stack([i.delta for i in self.ilc])
         return MultiAxisRecord(self.axes, np.arange(s) * self.dt, steps[:, 0], steps[:, 1], steps[:, 2], steps[:, 3],
                                steps[:, 4], np.arange(c) * self.scenario.solver.command_period_s, cycles[:, 0],
@@ -119,16 +119,17 @@ class MultiAxisLoop:
         """Reset the substructure and the controllers; ``z_meas``: where the robot is seen at the
         start (default ``z0``)."""
         self.numerical.reset()
-        for npc in self.npc:
-            npc.reset()
+        self.npc.reset()
         for comp in self.compensators:
             comp.reset()
         self.record = self._new_record()
-        self._zmeas_prev = self.z0.copy() if z_meas is None else np.asarray(z_meas, dtype=float).copy()
+        self._zmeas_prev = (self.z0 if z_meas is None else np.asarray(z_meas, dtype=float)).tolist()
         self._zdot_meas = [0.0] * self.n
         self._u_sent = [0.0] * self.n
         self._zad_sent = self._z0
         self._force_ad = self.force_static.tolist()
+        self._z_now = self._z0  # the interface's position after the last cycle, as floats
+        self._delta = self.record.delta_ilc.tolist()  # dILC per cycle as floats
         self._open = True
 
     def cycle(self, z_meas: np.ndarray, forces) -> np.ndarray:
@@ -139,43 +140,48 @@ class MultiAxisLoop:
         k = rec.cycles_done
         if k >= self.cycles:
             raise RuntimeError("the trial is over: end_trial() and start_trial()")
-        z_meas = np.asarray(z_meas, dtype=float)
-        num, npcs = self.numerical, self.npc
+        zm = z_meas.tolist() if isinstance(z_meas, np.ndarray) else [float(v) for v in z_meas]
+        num, npc = self.numerical, self.npc
         zdm = self._zdot_meas
         f_ad = self._force_ad
         i0 = i = rec.steps_done
-        steps = 0
         # per step in floats (a few axes: numpy's per-call cost would be most of it); the record's
-        # rows are written once per cycle
-        rows = []
+        # rows (z, z', F', Fd, F'ad per step) go into one flat list, written once per cycle
+        flat: list[float] = []
         last = len(rec.t_step)
         for f in forces:
             if num.k >= last:
                 break  # a late final cycle: no steps beyond the trial
-            f = f.tolist() if isinstance(f, np.ndarray) else list(f)
-            zdot = num.zdot.tolist()
-            fd = [npc.step(v, vm, fm, fa) for npc, v, vm, fm, fa in zip(npcs, zdot, zdm, f, f_ad)]
-            f_ad = [a + b for a, b in zip(f, fd)]
-            rows.append((num.z.tolist(), zdot, f, fd, f_ad))
-            num.step(np.asarray(f_ad))
+            if not isinstance(f, list):
+                f = f.tolist() if isinstance(f, np.ndarray) else list(f)
+            z, zdot = num.values()
+            fd, f_ad = npc.step(zdot, zdm, f, f_ad)
+            flat += z
+            flat += zdot
+            flat += f
+            flat += fd
+            flat += f_ad
+            num.step(f_ad)
             i += 1
-            steps += 1
+        steps = i - i0
         if steps:
-            self._steps_block[i0:i] = rows
+            w = 5 * self.n
+            self._steps_flat[i0 * w:i * w] = flat
         rec.steps_done = i
         self._force_ad = f_ad
         if steps:
-            self._zdot_meas = ((z_meas - self._zmeas_prev) / (steps * self.dt)).tolist()
+            span = steps * self.dt
+            self._zdot_meas = [(a - b) / span for a, b in zip(zm, self._zmeas_prev)]
             k_new = min(num.k // self.every, self.cycles - 1)
             for j in range(k, k_new):  # cycles a catch-up skipped: their z from the steps
                 rec.z_cycle[j] = rec.z[j * self.every]
                 rec.observed[j] = np.nan
             k = k_new
-        self._zmeas_prev = z_meas
-        z = num.z.tolist()
-        zm = z_meas.tolist()
+        self._zmeas_prev = zm
+        z, _ = num.values()
+        self._z_now = z
         e = [a - b for a, b in zip(z, zm)]
-        delta = rec.delta_ilc[k].tolist()
+        delta = self._delta[k]
         if self._compensate:
             z0 = self._z0
             target = [z0[j] + c.command(z[j] - z0[j], zm[j] - z0[j], self._u_sent[j])
@@ -191,13 +197,19 @@ class MultiAxisLoop:
                 rec.faults += 1
                 zad = [x if math.isfinite(x) else held for x, held in zip(zad, self._zad_sent)]
             zad = [min(max(x, a), b) for a, x, b in zip(lo, zad, hi)]
-        self._cycles_block[k] = (z, zm, e, zad)
+        w = 4 * self.n
+        self._cycles_flat[k * w:(k + 1) * w] = z + zm + e + zad
         if self._observes:
             rec.observed[k] = num.observed
         rec.cycles_done = k + 1
         self._u_sent = [x - a for x, a in zip(zad, self._z0)]
         self._zad_sent = zad
         return np.array(zad)
+
+    def within(self, limit: float) -> bool:
+        """The numerical interface within ``z0`` +- ``limit`` (m or rad) on every axis; False once
+        one is NaN."""
+        return all(abs(a - b) < limit for a, b in zip(self._z_now, self._z0))
 
     def learnable(self, rec: MultiAxisRecord) -> bool:
         """Complete, and every tracking error finite and within the command bound."""
@@ -234,7 +246,7 @@ class MultiAxisLoop:
             if tuner.identified is None:
                 tuner.design(self.trial, identify(view, static, self.dt))
                 self.align[j] = tuner.align
-                apply_design(tuner, ilc, self.npc[j])
+                apply_design(tuner, ilc, self.npc.axis(j))
             e, delay = learning_error(view, self.align[j], self.measurement_delay_s[j], self._delay_estimates[j],
                                       static, self.dt)
             if delay is not None:

@@ -28,6 +28,7 @@ default, so the damping never exceeds Gd, the damper the user tuned) and (iii) b
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 from ..model.settings import NpcSettings
 
@@ -102,3 +103,82 @@ class PassivityController:
             fd = 0.0
         self.force = fd
         return fd
+
+
+class PassivityBank:
+    """Eq. 2 on several axes at once, each axis its own observer: its own gain, filter time
+    constant, guard, filtered powers and guard count (the settings of :class:`PassivityController`,
+    one per axis). :meth:`step` runs every axis' recursion in one loop of floats (the multi-axis
+    hot path: one call per step instead of one per axis and step) and returns ``F'ad = F' + Fd``
+    beside ``Fd``."""
+
+    def __init__(self, settings: Sequence[NpcSettings], dt_s: float):
+        self.controllers = [PassivityController(s, dt_s) for s in settings]  # parameters per axis
+        self.n = len(self.controllers)
+        self._load()
+        self.reset()
+
+    def _load(self) -> None:
+        c = self.controllers
+        self._params = [(p._a, p._b, p.enabled, p.gd, p.floor, p.ratio_max, p.force_max) for p in c]
+
+    def axis(self, j: int) -> "BankAxis":
+        """Axis ``j``'s filter time constant, as the auto tuner sets it (:func:`apply_design`)."""
+        return BankAxis(self, j)
+
+    def set_time_constant(self, j: int, t_lp_s: float) -> None:
+        """A new T_LP (s) for axis ``j``'s power filters (the auto tuner's, between trials)."""
+        self.controllers[j].set_time_constant(t_lp_s)
+        self._load()
+
+    def reset(self) -> None:
+        self.p_error = [0.0] * self.n  # filtered, W
+        self.p_total = [0.0] * self.n
+        self.guard_hits = [0] * self.n
+
+    def step(self, zdot: Sequence[float], zdot_meas: Sequence[float], force_meas: Sequence[float],
+             force_ad: Sequence[float]) -> tuple[list[float], list[float]]:
+        """``(Fd, F'ad)`` per axis for this step (:meth:`PassivityController.step` on each)."""
+        pe_all, pt_all, hits = self.p_error, self.p_total, self.guard_hits
+        fds: list[float] = []
+        fads: list[float] = []
+        for j, (a, b, enabled, gd, floor, ratio_max, force_max) in enumerate(self._params):
+            v, f = zdot[j], force_meas[j]
+            p_exp = zdot_meas[j] * f
+            p_num = v * force_ad[j]
+            pe = pe_all[j] = a * pe_all[j] + b * (p_exp - p_num)
+            pt = pt_all[j] = a * pt_all[j] + b * (p_exp + p_num)
+            fd = 0.0
+            if enabled and pe > 0.0:
+                denom = abs(pt)
+                if denom < floor:
+                    denom = floor
+                    hits[j] += 1
+                ratio = pe / denom if denom > 0.0 else math.inf
+                if ratio > ratio_max:
+                    ratio = ratio_max
+                    hits[j] += 1
+                fd = gd * ratio * v
+                if fd > force_max:
+                    fd = force_max
+                elif fd < -force_max:
+                    fd = -force_max
+                if fd != fd:  # 0 * inf when unguarded and at rest
+                    fd = 0.0
+            fds.append(fd)
+            fads.append(f + fd)
+        return fds, fads
+
+
+class BankAxis:
+    """One axis of a :class:`PassivityBank` where a single controller is expected (its T_LP)."""
+
+    def __init__(self, bank: PassivityBank, j: int):
+        self.bank, self.j = bank, j
+
+    @property
+    def t_lp_s(self) -> float:
+        return self.bank.controllers[self.j].t_lp_s
+
+    def set_time_constant(self, t_lp_s: float) -> None:
+        self.bank.set_time_constant(self.j, t_lp_s)

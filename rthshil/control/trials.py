@@ -149,10 +149,6 @@ def _finite(x) -> bool:
     return math.isfinite(x) if isinstance(x, float) else bool(np.all(np.isfinite(x)))
 
 
-def _within(deviation, limit: float) -> bool:
-    return abs(deviation) < limit if isinstance(deviation, float) else bool(np.all(np.abs(deviation) < limit))
-
-
 class TrialDriver:
     """Settle, trial and return around a hybrid loop, for ``trials`` trials."""
 
@@ -344,13 +340,17 @@ class TrialDriver:
         self.loop.start_trial(self.measured(position_m) - self.offset)
 
     def _trial_cycle(self, position_m: float, forces: Sequence[float]) -> float:
-        loop = self.loop
-        z_meas = self.measured(position_m) - self.offset  # the model's frame
-        zad = loop.cycle(z_meas, forces) + self.offset
+        loop, offset = self.loop, self.offset
+        z_meas = self.measured(position_m)  # the model's frame: less the touch-off's offset, if there is one
+        if offset:
+            z_meas = z_meas - offset
+        zad = loop.cycle(z_meas, forces)
+        if offset:
+            zad = zad + offset
         self._row_k = loop.record.cycles_done - 1
         self._row_record = loop.record
         self._command = zad
-        if not _within(loop.numerical.z - self.z0, self.divergence_limit):  # diverged (or NaN)
+        if not loop.within(self.divergence_limit):  # diverged (or NaN)
             self.abort_trial(f"diverged: the numerical interface left z0 +- {self.divergence_limit:g} m")
         elif loop.finished:
             if self._taint is not None:

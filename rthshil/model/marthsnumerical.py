@@ -17,6 +17,7 @@ the solver's step), the ground motion ``-M l a_g`` and the interface force ``-S 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -91,12 +92,16 @@ class FrameSubstructure:
     def zdot(self) -> np.ndarray:
         return self._st @ self.stepper.v
 
+    def values(self) -> tuple[list[float], list[float]]:
+        """The joint's position and velocity as floats (what the loop's per-step arithmetic uses)."""
+        return (self._st @ self.stepper.u).tolist(), (self._st @ self.stepper.v).tolist()
+
     @property
     def observed(self) -> np.ndarray:
         """Floors 2 and 3 (m): what the benchmark's J8 and J10 judge."""
         return self.stepper.u[self._floors]
 
-    def step(self, force_ad: np.ndarray) -> None:
+    def step(self, force_ad: Sequence[float] | np.ndarray) -> None:
         k = self.k
         if k >= self._steps:
             raise IndexError("the trial is over: reset() before stepping again")

@@ -11,7 +11,7 @@ steps it: state ``[p, p']``, prescribed input ``[b, b']``, held input ``[1, F'ad
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, Sequence
 
 import numpy as np
 
@@ -94,38 +94,62 @@ class MultiNumericalSubstructure:
         self.spectral_radius = check_stable(self.stepper, a, bp, bh, self.dt, self.method, scenario.trial_steps)
         steps = self._steps = scenario.trial_steps
         t0 = np.arange(steps) * self.dt
-        self._forcing = self.stepper.prescribed_forcing(lambda t: np.column_stack(base_motion(scenario, t)), t0)
+        forcing = self.stepper.prescribed_forcing(lambda t: np.column_stack(base_motion(scenario, t)), t0)
         phi = self.stepper.phi
-        self._phi = np.asarray(phi.toarray() if self.stepper.sparse else phi)  # a few axes: dense
-        self._forcing += self.stepper.h_held[:, 0]  # the constant input, folded into each step's forcing
-        self._h_force = self.stepper.h_held[:, 1:].copy()
+        phi = np.asarray(phi.toarray() if self.stepper.sparse else phi)  # a few axes: dense
+        forcing += self.stepper.h_held[:, 0]  # the constant input, folded into each step's
         self.initial_state = np.concatenate([scenario.z0, np.zeros(n)])
+        # linear: the state is the free response (the base's motion, no interface force; the same
+        # every trial, worked out once) plus the response to F'ad, stepped by one product per step
+        # ([y(k+1)] = [Phi | H_F] [y(k), F'ad(k)]) into the other of two buffers
+        free = np.empty((steps + 1, 2 * n))
+        free[0] = self.initial_state
+        for k in range(steps):
+            free[k + 1] = phi @ free[k] + forcing[k]
+        self._free = free.tolist()
+        self._step_matrix = np.hstack([phi, self.stepper.h_held[:, 1:]])
+        self._buffers = (np.zeros(3 * n), np.zeros(3 * n))
+        self._heads = tuple(b[: 2 * n] for b in self._buffers)  # the forced state, views
         self.reset()
 
     def reset(self) -> None:
-        self._state = self.initial_state.copy()
+        for b in self._buffers:
+            b[:] = 0.0
+        self._cur = 0
         self.k = 0
+
+    def _state(self) -> list[float]:
+        return [a + b for a, b in zip(self._free[self.k], self._heads[self._cur].tolist())]
 
     @property
     def z(self) -> np.ndarray:
         """The interface's position per axis (m, rad)."""
-        return self._state[: self.n]
+        return np.array(self._state()[: self.n])
 
     @property
     def zdot(self) -> np.ndarray:
-        return self._state[self.n:]
+        return np.array(self._state()[self.n:])
+
+    def values(self) -> tuple[list[float], list[float]]:
+        """The position and velocity per axis as floats (what the loop's per-step arithmetic uses)."""
+        s = self._state()
+        return s[: self.n], s[self.n:]
 
     @property
     def observed(self) -> np.ndarray:
         """What a run records beside the interface: nothing for the interface body."""
         return np.zeros(0)
 
-    def step(self, force_ad: np.ndarray) -> None:
+    def step(self, force_ad: Sequence[float] | np.ndarray) -> None:
         """Advance one step with the interface forces ``force_ad`` (N, N m) held over it."""
         k = self.k
         if k >= self._steps:
             raise IndexError("the trial is over: reset() before stepping again")
-        self._state = self._phi @ self._state + self._forcing[k] + self._h_force @ force_ad
+        cur = self._cur
+        b = self._buffers[cur]
+        b[2 * self.n:] = force_ad
+        np.matmul(self._step_matrix, b, out=self._heads[1 - cur])
+        self._cur = 1 - cur
         self.k = k + 1
 
 
@@ -142,10 +166,12 @@ class MultiNumerical(Protocol):
     @property
     def zdot(self) -> np.ndarray: ...
 
+    def values(self) -> tuple[list[float], list[float]]: ...
+
     @property
     def observed(self) -> np.ndarray: ...
 
-    def step(self, force_ad: np.ndarray) -> None: ...
+    def step(self, force_ad: Sequence[float] | np.ndarray) -> None: ...
 
 
 def make_multi_numerical(scenario: MultiAxisScenario, method: str | None = None) -> MultiNumerical:

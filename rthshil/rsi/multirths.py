@@ -63,7 +63,7 @@ class MultiAxisRthsTask(RthsTask):
         self.force = force
         self.axes = scenario.axes
         self._pose_index = [AXES.index(a) for a in self.axes]
-        self._to_si = np.array([1.0 / TO_BOUNDARY[a] for a in self.axes])
+        self._to_si = [1.0 / TO_BOUNDARY[a] for a in self.axes]  # floats: the per-cycle arithmetic
         self._turns = [(j, i) for j, i in enumerate(self._pose_index) if i >= 3]  # the rotation axes
         self._turn_of: tuple | None = None  # the orientation the turn below is of
         self._turn = [0.0, 0.0, 0.0]
@@ -73,6 +73,7 @@ class MultiAxisRthsTask(RthsTask):
                             self.scenario.static_interface_force_n.copy())
         self._campaign(trials, settle_s, return_s, max(command_limit_m, command_limit_rad), health, False, reference,
                        forces)
+        self._z0_floats = self.z0.tolist()
 
     def _measured(self, pose: tuple[float, ...]) -> np.ndarray:
         """RIst on the scenario's axes, in SI (m, rad). A rotation axis is the turn of the tool's
@@ -81,7 +82,7 @@ class MultiAxisRthsTask(RthsTask):
         pose such as A = -180, C = -180 would flip. The orientations are the force path's
         (:class:`~rthshil.rsi.forces.SensorTurn`, updated from this datagram before), the turn
         worked out once per new one."""
-        out = np.array([pose[i] for i in self._pose_index]) * self._to_si
+        out = [pose[i] * s for i, s in zip(self._pose_index, self._to_si)]
         if self._turns:
             now = self.forces.turn.now
             if now is not None and now is not self._turn_of:
@@ -89,7 +90,7 @@ class MultiAxisRthsTask(RthsTask):
                 self._turn = [math.radians(v) for v in kuka_abc_deg(now[0] @ now[1].T)]
             for j, i in self._turns:
                 out[j] = self._turn[i - 3]
-        return out
+        return np.array(out)
 
     def _no_row(self) -> tuple[float, ...]:
         return (math.nan, 0, -1, *([math.nan] * (5 * len(self.axes))))
@@ -100,8 +101,8 @@ class MultiAxisRthsTask(RthsTask):
     def _correction(self, zad) -> tuple[float, ...]:
         """The command per axis as RKorr (mm, deg), the other axes zero."""
         out = [0.0] * 6
-        for i, v in zip(self._pose_index, ((np.asarray(zad) - self.z0) / self._to_si).tolist()):
-            out[i] = v
+        for i, x, x0, s in zip(self._pose_index, np.asarray(zad).tolist(), self._z0_floats, self._to_si):
+            out[i] = (x - x0) / s
         return tuple(out)
 
     def summary(self) -> dict:

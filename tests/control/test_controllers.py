@@ -127,3 +127,31 @@ def test_extrapolated_zdot_meas_moves_by_the_velocity_change_each_step():
         loop.cycle(z0 + 0.004 * 0.1, f)  # measured velocity 0.1 m/s (0 before)
         loop.cycle(z0 + 0.004 * 0.2, f)  # steps 4..7 see it; the slope is (0.1 - 0) / 4 per step
         np.testing.assert_allclose(loop.record.zdot_meas_held[4:8], expect, rtol=1e-12)
+
+
+def test_the_bank_is_one_controller_per_axis_to_the_last_bit():
+    """The multi-axis loop's PassivityBank steps every axis as its own PassivityController would:
+    own gain, filter, guard and observer; one axis disabled, one with a tight guard, a new T_LP."""
+    from rthshil.control.npc import PassivityBank
+
+    settings = [NpcSettings(), NpcSettings(gd_kg_per_s=300.0, t_lp_s=0.03), NpcSettings(enabled=False),
+                NpcSettings(guard=NpcGuard(ratio_max=0.5, power_floor_w=0.05, force_max_n=2.0))]
+    bank = PassivityBank(settings, 0.001)
+    alone = [PassivityController(s, 0.001) for s in settings]
+    rng = np.random.default_rng(7)
+    f_ad = [10.0, -5.0, 3.0, 1.0]
+    damped = [0, 0, 0, 0]
+    for k in range(3000):
+        if k == 1500:  # the auto tuner's new time constant on axis 1, between trials
+            bank.axis(1).set_time_constant(0.005)
+            alone[1].set_time_constant(0.005)
+        zdot, zdot_meas, f = (rng.normal(0.0, 0.02, 4).tolist(), rng.normal(0.0, 0.02, 4).tolist(),
+                              rng.normal(0.0, 20.0, 4).tolist())
+        fd, fad = bank.step(zdot, zdot_meas, f, f_ad)
+        expected = [c.step(v, vm, fm, fa) for c, v, vm, fm, fa in zip(alone, zdot, zdot_meas, f, f_ad)]
+        assert fd == expected and fad == [a + b for a, b in zip(f, expected)]
+        damped = [d + (v != 0.0) for d, v in zip(damped, fd)]
+        f_ad = fad
+    assert bank.guard_hits == [c.guard_hits for c in alone] and bank.guard_hits[3] > 0
+    assert bank.axis(1).t_lp_s == 0.005 and bank.p_error == [c.p_error for c in alone]
+    assert damped[0] > 100 and damped[1] > 100 and damped[2] == 0  # it damped; the disabled axis never

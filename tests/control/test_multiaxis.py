@@ -92,3 +92,28 @@ def test_self_tuning_ilc_on_every_axis():
         assert last[axis] < 0.6 * first[axis], axis
     with pytest.raises(Exception, match="not with ilc_coupling"):
         MultiAxisExperiment(apply_overrides(sc, {"ilc_coupling": "mimo"}), transfer)
+
+
+def test_the_numerical_substructure_steps_its_state_space():
+    """The interface body's state as the loop steps it (the base's free response, worked out once,
+    plus the response to F'ad, one product per step) is the state space stepped as written:
+    ``x(k+1) = Phi x(k) + forcing(k) + H [1, F'ad(k)]``."""
+    from rthshil.model.multinumerical import MultiNumericalSubstructure, base_motion
+
+    sc = load_multi_axis_scenario("kist-table1-3d")
+    num = MultiNumericalSubstructure(sc)
+    st = num.stepper
+    t0 = np.arange(sc.trial_steps) * sc.solver.dt_s
+    forcing = st.prescribed_forcing(lambda t: np.column_stack(base_motion(sc, t)), t0)
+    x = np.concatenate([sc.z0, np.zeros(sc.n)])
+    rng = np.random.default_rng(3)
+    for k in range(800):
+        f = (sc.static_interface_force_n + rng.normal(0.0, 5.0, sc.n)).tolist()
+        z, zdot = num.values()
+        np.testing.assert_allclose(z, x[: sc.n], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(zdot, x[sc.n:], rtol=0, atol=1e-10)
+        num.step(f)
+        x = st.phi @ x + forcing[k] + st.h_held @ np.concatenate([[1.0], f])
+    assert np.max(np.abs(x[: sc.n] - sc.z0)) > 1e-4  # it moved
+    num.reset()
+    np.testing.assert_array_equal(num.z, sc.z0)
