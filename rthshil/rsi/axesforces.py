@@ -32,7 +32,7 @@ class AxesForceChannel:
             raise ValueError("one offset per axis")
         object.__setattr__(self, "_index", [AXIS_COMPONENT[a] for a in self.axes])
         object.__setattr__(self, "_offsets", np.asarray(self.offsets, dtype=float))
-        object.__setattr__(self, "_cache", [None, None, None])  # the last turn, its matrix and constant
+        object.__setattr__(self, "_cache", [object(), None, None, None])  # the last turn (none yet), its M, k, rows
 
     @property
     def tool(self) -> ToolFrame | None:
@@ -53,11 +53,34 @@ class AxesForceChannel:
     def force(self, wrench, turn: tuple | None = None) -> np.ndarray:
         """F' per axis (N, N m) of a sensor wrench; ``turn``: the sensor's orientation in the base
         now and at the tare (:class:`~rthshil.rsi.forces.SensorTurn`)."""
+        m, c = self._at(turn)
+        return m @ np.asarray(wrench, dtype=float) + c
+
+    def forces(self, wrenches: list, turn: tuple | None = None) -> list[list[float]]:
+        """:meth:`force` of each wrench (the samples of one datagram, at one orientation), as
+        lists of floats: the hot path's, the map's rows as floats (a few products of six terms
+        cost less than numpy's call overhead)."""
+        rows = self._rows(turn)
+        out = []
+        for w in wrenches:
+            w0, w1, w2, w3, w4, w5 = w
+            out.append([m0 * w0 + m1 * w1 + m2 * w2 + m3 * w3 + m4 * w4 + m5 * w5 + k
+                        for m0, m1, m2, m3, m4, m5, k in rows])
+        return out
+
+    def _at(self, turn: tuple | None) -> tuple[np.ndarray, np.ndarray]:
+        """``M``, ``k`` at this orientation: worked out once per new one."""
         cache = self._cache
-        if turn is not cache[0]:  # a new orientation: F' = M w + c, one small product per sample after it
+        if turn is not cache[0]:
             cache[0] = turn
-            cache[1], cache[2] = self._affine(turn)
-        return cache[1] @ np.asarray(wrench, dtype=float) + cache[2]
+            m, k = cache[1], cache[2] = self._affine(turn)
+            cache[3] = [(*r, c) for r, c in zip(m.tolist(), k.tolist())]
+        return cache[1], cache[2]
+
+    def _rows(self, turn: tuple | None) -> list[tuple[float, ...]]:
+        """The map's rows ``(M_i0 .. M_i5, k_i)`` as floats, at this orientation."""
+        self._at(turn)
+        return self._cache[3]
 
     def _affine(self, turn: tuple | None) -> tuple[np.ndarray, np.ndarray]:
         """``M``, ``k`` with ``F' = M w + k`` at this orientation (the steps of :meth:`force`'s

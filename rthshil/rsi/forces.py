@@ -76,14 +76,17 @@ class ForceSteps:
         s = self.sensor.valid_sample_at(t_arrival)
         return s is not None and t_arrival - s.t <= self.channel.stale_after_s
 
-    def samples(self, cycles: int, t_arrival: float) -> tuple[list[float], int]:
+    def samples(self, cycles: int, t_arrival: float) -> tuple[list, int]:
         """The forces of the ``cycles`` command periods before ``t_arrival`` (a list reused by the
-        next call), and how many of them were stale."""
+        next call), and how many of them were stale. A step with no valid sample holds the last
+        force; the wrenches found are mapped in one call (:meth:`ForceChannel.forces`)."""
         n = cycles * self.per_cycle
         forces = self._forces
         forces.clear()
         fc, dt = self.channel, self.dt
         invalid = 0
+        wrenches: list = []
+        found: list[int] = []  # per step: its wrench's index, or -1 (the last force held)
         for i in range(n):
             t_i = t_arrival - (n - i) * dt
             s = self.sensor.valid_sample_at(t_i)
@@ -94,6 +97,15 @@ class ForceSteps:
                 if age > fc.fault_after_s and self.spoiled is None:
                     self.spoiled = f"force sensor: no valid force for {age * 1e3:.0f} ms"
             if s is not None:
-                self.last_force = fc.force(s.wrench, self.turn.now)
-            forces.append(self.last_force)
+                found.append(len(wrenches))
+                wrenches.append(s.wrench)
+            else:
+                found.append(found[-1] if found else -1)
+        if wrenches:
+            mapped = fc.forces(wrenches, self.turn.now)
+            held = self.last_force
+            forces.extend(mapped[j] if j >= 0 else held for j in found)
+            self.last_force = mapped[-1]
+        else:
+            forces.extend([self.last_force] * n)
         return forces, invalid

@@ -104,6 +104,10 @@ class ForceChannel:
         a, c = turn[2:4] if len(turn) > 2 else self.tool.affine(turn[0], turn[1])
         return self.sign * (float(np.dot(a[self.component], wrench)) + float(c[self.component])) + self.offset_n
 
+    def forces(self, wrenches: list, turn: tuple | None = None) -> list[float]:
+        """:meth:`force` of each wrench (the samples of one datagram, at one orientation)."""
+        return [self.force(w, turn) for w in wrenches]
+
     def __post_init__(self) -> None:
         if self.component not in range(6):
             raise ConfigError(f"force.component must be 0..5 (Fx Fy Fz Tx Ty Tz), got {self.component}")

@@ -65,3 +65,39 @@ def test_a_link_without_the_axes_corrections_is_refused():
     assert task.needs == ("RKorr.X", "RKorr.Y", "RKorr.Z")
     with pytest.raises(ConfigError, match="RKorr.X"):
         RsiServer(load_ethernet_config(default_config_path("axis")), task)
+
+
+def test_the_datagram_s_wrenches_map_as_each_one_alone():
+    """What the hot path maps in one call (the samples of a datagram, the map's rows as floats) is
+    the channel's force of each wrench, with a turned tool and its weight."""
+    tool = ToolFrame(sensor_rotation=((0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+                     sensor_offset_m=(0.0, 0.0, 0.05), tool_mass_kg=2.0, tool_com_m=(0.01, 0.0, 0.04))
+    channel = AxesForceChannel(("x", "z", "a", "c"), (0.0, 9.0, 0.0, 0.0), ForceChannel(tool=tool))
+    tare = abc_rotation(0.0, math.pi, 0.0) @ tool.rotation
+    now = abc_rotation(math.radians(3.0), math.radians(178.0), math.radians(-2.0)) @ tool.rotation
+    rng = np.random.default_rng(5)
+    wrenches = [tuple(rng.normal(0.0, 10.0, 6).tolist()) for _ in range(4)]
+    for turn in ((now, tare), (tare, tare), None):
+        mapped = channel.forces(wrenches, turn)
+        np.testing.assert_allclose(mapped, [channel.force(w, turn) for w in wrenches], rtol=0, atol=1e-12)
+    assert abs(mapped[0][1] - 9.0 + wrenches[0][2]) < 1e-12  # no turn: -Fz plus the offset
+
+
+def test_steps_before_the_first_sample_hold_the_start_force():
+    from types import SimpleNamespace
+
+    from rthshil.rsi.forces import ForceSteps
+
+    class Sensor:
+        def valid_sample_at(self, t):
+            return SimpleNamespace(t=0.0025, wrench=(1.0, 2.0, -3.0, 0.0, 0.0, 0.0)) if t >= 0.0025 else None
+
+    channel = AxesForceChannel(("x", "y", "z"), (0.0, 0.0, 5.0))
+    start = np.array([0.1, 0.2, 5.3])
+    steps = ForceSteps(Sensor(), channel, 0.001, 4, start)
+    forces, invalid = steps.samples(1, 0.004)  # steps at 0, 1, 2, 3 ms: only the last has a sample
+    assert invalid == 3 and [list(f) for f in forces[:3]] == [start.tolist()] * 3
+    np.testing.assert_allclose(forces[3], [-1.0, -2.0, 8.0], atol=1e-12)
+    forces, invalid = steps.samples(1, 0.0075)  # the sample is 1..4 ms old: the last two stale
+    assert invalid == 2
+    np.testing.assert_allclose(forces, [[-1.0, -2.0, 8.0]] * 4, atol=1e-12)
