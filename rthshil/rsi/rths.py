@@ -86,7 +86,7 @@ class RthsTask:
         self.z0 = self.loop.z0
         self.fault: str | None = None
         self.forces = forces
-        self._row: tuple[float, ...] = self._no_row()
+        self._row: tuple[float, ...] | None = self._no_row()
         self.spoiled_trials = 0  # trials the host spoiled (a stale sensor, a starved host): against max_repeats
         self.health = health
         steps = self.scenario.trial_steps
@@ -215,8 +215,7 @@ class RthsTask:
             log.info(describe(driver.touch_off.summary()))
         if driver.fault is not None and self.fault is None:  # a touch-off refused
             self.fault = driver.fault
-        row = driver.row
-        self._row = row if row is not None else self._idle_row()
+        self._row = None  # made when it is asked for: after the reply (the server records it then)
         return self._correction(zad)
 
     def _measured(self, pose: tuple[float, ...]) -> float:
@@ -245,6 +244,11 @@ class RthsTask:
         return (0.0, 0.0, dz * 1e3, 0.0, 0.0, 0.0)
 
     def record_row(self) -> tuple[float, ...]:
+        """This cycle's record row (:class:`~rthshil.control.trials.TrialDriver.row`, or the idle
+        row outside a trial)."""
+        if self._row is None:
+            row = self.driver.row
+            self._row = row if row is not None else self._idle_row()
         return self._row
 
     def on_rejected_measurement(self, reason: str) -> None:
