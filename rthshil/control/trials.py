@@ -23,7 +23,8 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import asdict, dataclass
-from typing import Literal, Sequence
+from functools import partial
+from typing import Callable, Literal, Sequence
 
 import numpy as np
 
@@ -196,9 +197,12 @@ class TrialDriver:
         self._aux_row: tuple[float, ...] | None = None
         self.phase: Phase = "touch-off" if touch_off else "settle"
         self.trial = 0
-        self.results: list[TrialResult] = []
-        self.first_record: TrialRecord | MultiAxisRecord | None = None
-        self.last_record: TrialRecord | MultiAxisRecord | None = None
+        self._results: list[TrialResult] = []
+        self._first_record: TrialRecord | MultiAxisRecord | None = None
+        self._last_record: TrialRecord | MultiAxisRecord | None = None
+        # the closing of a trial that ended in the last cycle (learning from it, its result), done
+        # after that cycle's command went out (finish_trial), or before anything else happens
+        self._closing: Callable[[], None] | None = None
         self._row_k: int | None = None  # the last call's trial cycle, None outside a trial
         self._row_record: TrialRecord | MultiAxisRecord | None = None
         self._in_phase = 0  # cycles spent in the present phase
@@ -212,6 +216,30 @@ class TrialDriver:
     @property
     def finished(self) -> bool:
         return self.phase == "done"
+
+    @property
+    def results(self) -> list[TrialResult]:
+        self.finish_trial()
+        return self._results
+
+    @property
+    def first_record(self) -> TrialRecord | MultiAxisRecord | None:
+        self.finish_trial()
+        return self._first_record
+
+    @property
+    def last_record(self) -> TrialRecord | MultiAxisRecord | None:
+        self.finish_trial()
+        return self._last_record
+
+    def finish_trial(self) -> None:
+        """Close the trial that ended in the last cycle: Eq. 1 learns from it and its result is
+        made. That cycle returned its command first (the server sends it, then calls this: a
+        trial's end costs the robot's cycle nothing); the next cycle, or asking for a result,
+        does it otherwise. Nothing to do in any other cycle."""
+        closing, self._closing = self._closing, None
+        if closing is not None:
+            closing()
 
     @property
     def home(self) -> float:
@@ -270,6 +298,7 @@ class TrialDriver:
         steps since the last cycle, the cycles since the last call. Returns the command (m,
         interface coordinates: ``z0`` is the start). ``ready`` False holds the settle phase
         (the next trial starts only when the sensor delivers), as does :attr:`held`."""
+        self.finish_trial()
         self._row_k = None
         self._aux_row = None
         if self._p_home is None and not _finite(position_m):
@@ -354,9 +383,9 @@ class TrialDriver:
             self.abort_trial(f"diverged: the numerical interface left z0 +- {self.divergence_limit:g} m")
         elif loop.finished:
             if self._taint is not None:
-                self._close(loop.abort_trial(), learned=False, reason=self._taint, repeat=True)
+                self._close(loop.abort_trial, learned=False, reason=self._taint, repeat=True, later=True)
             else:
-                self._close(loop.end_trial(), learned=True, reason=None)
+                self._close(loop.end_trial, learned=True, reason=None, later=True)
         return zad
 
     def abort_trial(self, reason: str, repeat: bool = False) -> None:
@@ -364,17 +393,40 @@ class TrialDriver:
         With ``repeat`` the trial is run again (it was spoiled by the host, not the experiment)."""
         if self.phase != "trial" or not self.loop.open:
             return
-        self._close(self.loop.abort_trial(), learned=False, reason=reason, repeat=repeat)
+        self._close(self.loop.abort_trial, learned=False, reason=reason, repeat=repeat)
 
-    def _close(self, rec: TrialRecord, learned: bool, reason: str | None, repeat: bool = False) -> None:
+    def _close(self, end: Callable[[], TrialRecord | MultiAxisRecord], learned: bool, reason: str | None,
+               repeat: bool = False, later: bool = False) -> None:
+        """End the trial: its phase now (the return, or the trial again), and ``end()`` (the
+        loop's end of trial: learn or not) with the trial's result now or, ``later``, in
+        :meth:`finish_trial`."""
+        trial = self.trial
+        if repeat:
+            self.trial -= 1
+            self.repeats += 1
+        self._return_from = self._command
+        self._next_phase("return")
+        if self.return_cycles == 0:
+            self._command = self._return_target()
+            self._next_phase("done" if self.trial >= self.trials else "settle")
+        work = partial(self._result, trial, end, learned, reason, repeat, self._invalid)
+        if later:
+            self._closing = work
+        else:
+            work()
+
+    def _result(self, trial: int, end: Callable[[], TrialRecord | MultiAxisRecord], learned: bool,
+                reason: str | None, repeat: bool, invalid: int) -> None:
+        """``end()`` and trial ``trial``'s result from its record."""
+        rec = end()
         loop = self.loop
         learned = learned and loop.learnable(rec)  # type: ignore[arg-type]
         if isinstance(loop, MultiAxisLoop):
             assert isinstance(rec, MultiAxisRecord)
-            result = multi_axis_result(self.trial, rec, loop, learned, reason, self._invalid, self.multi_reference)
+            result = multi_axis_result(trial, rec, loop, learned, reason, invalid, self.multi_reference)
         else:
             assert isinstance(rec, TrialRecord)
-            result = summarize_trial(self.trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, self._invalid,
+            result = summarize_trial(trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, invalid,
                                      self.fidelity)
         if isinstance(loop, HybridLoop) and loop.align != "none" and rec.cycles_done > 2:
             c = rec.cycles_done
@@ -382,21 +434,14 @@ class TrialDriver:
             result.measurement_delay_ms = loop.measurement_delay_s * 1e3
             result.e_rms_rel_aligned = float(np.sqrt(np.mean(e * e)) / np.max(np.abs(rec.z_cycle[:c])))
         result.repeated = repeat
-        self.results.append(result)
-        if repeat:
-            self.trial -= 1
-            self.repeats += 1
-        self.first_record = self.first_record or rec
-        self.last_record = rec
-        self._return_from = self._command
-        self._next_phase("return")
-        if self.return_cycles == 0:
-            self._command = self._return_target()
-            self._next_phase("done" if self.trial >= self.trials else "settle")
+        self._results.append(result)
+        self._first_record = self._first_record or rec
+        self._last_record = rec
 
     def stop(self) -> None:
         """No more trials: a trial running is aborted (a touch-off ends), the campaign is done after
         the return to the start pose."""
+        self.finish_trial()
         if self.phase == "touch-off" and self.touch_off is not None:
             self.touch_off.stop()
             self._return_from = self._command

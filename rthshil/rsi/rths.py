@@ -251,6 +251,10 @@ class RthsTask:
             self._row = row if row is not None else self._idle_row()
         return self._row
 
+    def after_reply(self) -> None:
+        """A trial that ended in this cycle is learned from now, its command sent."""
+        self.driver.finish_trial()
+
     def on_rejected_measurement(self, reason: str) -> None:
         """A trial with a rejected measurement is not learned from: it is repeated."""
         self.driver.taint(f"rejected measurement ({reason})")

@@ -279,6 +279,11 @@ class RsiServer(asyncio.DatagramProtocol):
         self.latency.add(lat // 1000)
         flags |= self.operator_channel.take_mark()
         self.ring.put((ipoc, self.robot_time, *self.task.record_row(), lat * 1e-3, flags))
+        try:  # what the task put off until its reply was sent (a trial's end)
+            self.task.after_reply()
+        except Exception as exc:  # as an error in on_cycle: stop the robot
+            self.fault = self.fault or f"task error: {exc!r}"
+            self.stop = True
 
     def _start_session(self, msg: RobMessage, addr) -> None:
         self.guard.start(msg)

@@ -116,6 +116,9 @@ class SiteTask:
     def record_row(self) -> tuple[float, ...]:
         return self._row
 
+    def after_reply(self) -> None:
+        pass
+
     @property
     def results(self) -> Sequence[TrialResult]:
         return ()

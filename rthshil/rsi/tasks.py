@@ -71,6 +71,11 @@ class Task(Protocol):
         """``(phase, trial, k, z_m, zad_m, z_meas_m, f_meas_n, f_damping_n)`` of the last cycle."""
         ...
 
+    def after_reply(self) -> None:
+        """The reply to the last datagram is sent: the work the task put off until then (a
+        trial's end: learning from it)."""
+        ...
+
     @property
     def results(self) -> Sequence[TrialResult]:
         """The trials done so far (none for a task without trials)."""
@@ -117,6 +122,9 @@ class TrialFreeTask:
 
     def record_row(self) -> tuple[float, ...]:
         return NO_ROW
+
+    def after_reply(self) -> None:
+        pass
 
     @property
     def results(self) -> Sequence[TrialResult]:

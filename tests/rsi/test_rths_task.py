@@ -184,3 +184,31 @@ def test_a_sensor_that_dies_during_the_touch_off_stops_it_with_a_fault(table1):
     _robot_loop(task, sensor, 900.0, 2000)
     assert task.fault.startswith("touch-off stopped: ") and "no valid force" in task.fault
     assert not task.results and task.summary()["touch_off"]["status"] == "stopped"
+
+
+def test_a_trial_s_end_is_learned_from_after_its_reply(table1):
+    """The cycle that ends a trial returns its command before Eq. 1 learns; the server's call after
+    the reply does it, once."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from rthshil.protocol.codec import RobMessage
+
+    f0 = table1.static_interface_force_n
+
+    class Sensor:
+        def valid_sample_at(self, t):
+            return SimpleNamespace(t=t, wrench=(0, 0, f0, 0, 0, 0))
+
+    task = RthsTask(table1, Sensor(), trials=2, settle_s=0.0, return_s=0.02)
+    msg = RobMessage(1, "KUKA", {"RIst": (0, 0, 900.0, 0, 0, 0)})
+    loop, t = task.loop, 0.0
+    while task.phase == "trial" or t == 0.0:
+        task.on_cycle(msg, t, 1, t)
+        t += 0.004
+    assert task.phase == "return" and loop.trial == 0 and not np.any(loop.ilc.delta)  # not learned yet
+    task.after_reply()
+    assert loop.trial == 1 and np.any(loop.ilc.delta) and len(task.results) == 1
+    task.after_reply()  # nothing more to do
+    assert loop.trial == 1 and len(task.results) == 1
