@@ -101,7 +101,7 @@ def _wait_ready(sock: socket.socket, port: int, timeout_s: float = 60.0) -> int:
     raise TimeoutError(f"the server on {port} did not answer within {timeout_s:g} s")
 
 
-def run(datagrams: int = 2500, axes: int = 6) -> dict:
+def run(datagrams: int = 10_000, axes: int = 6) -> dict:
     if axes != 6:
         raise ValueError("the bench compares one axis with six (--axes 6)")
     tmp = Path(tempfile.mkdtemp(prefix="rthshil-bench-axes-"))

@@ -26,7 +26,8 @@ def add_parser(sub) -> None:
                                     "sweep", "opensees"))
     p.add_argument("--dofs", default="10,500,1000", type=sizes, help="substructure: the shear buildings' sizes")
     p.add_argument("--minutes", type=positive, default=10.0, help="soak: how long the emulated experiment runs")
-    p.add_argument("--datagrams", type=count, default=2500, help="rsi: datagrams sent at 4 ms")
+    p.add_argument("--datagrams", type=count, default=None,
+                   help="rsi: datagrams sent at 4 ms (2500; with --axes 6 10000, a p99 of 100 replies per lane)")
     p.add_argument("--monitor", action="store_true",
                    help="rsi: without and with the browser monitor attached and --pages pages open")
     p.add_argument("--axes", type=int, choices=(6,),
@@ -99,14 +100,15 @@ def run(args: argparse.Namespace) -> int:
         from ..bench.rsi import run as bench_rsi
         from ..bench.rsi import run_with_monitor
         if args.monitor:
-            write_json(args.json, run_with_monitor(args.datagrams, args.pages, args.rounds, args.realtime_priority))
+            write_json(args.json, run_with_monitor(args.datagrams or 2500, args.pages, args.rounds,
+                                                   args.realtime_priority))
             return 0
         if args.axes is not None:
             from ..bench.rsiaxes import run as bench_axes
 
-            write_json(args.json, bench_axes(args.datagrams, args.axes))
+            write_json(args.json, bench_axes(args.datagrams or 10_000, args.axes))
             return 0
-        out = bench_rsi(args.datagrams)
+        out = bench_rsi(args.datagrams or 2500)
         out.pop("rtt_server_ns")
         write_json(args.json, out)
         return 0

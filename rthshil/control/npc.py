@@ -63,6 +63,11 @@ class PassivityController:
         self.t_lp_s = t_lp_s
         self._a, self._b = first_order_lowpass(t_lp_s, self.dt)
 
+    @property
+    def coefficients(self) -> tuple[float, float]:
+        """``(a, b)`` of the power filters' recursion ``y[k+1] = a y[k] + b x[k]``."""
+        return self._a, self._b
+
     def reset(self) -> None:
         self.p_error = 0.0  # filtered, W
         self.p_total = 0.0  # filtered, W
@@ -120,7 +125,7 @@ class PassivityBank:
 
     def _load(self) -> None:
         c = self.controllers
-        self._params = [(p._a, p._b, p.enabled, p.gd, p.floor, p.ratio_max, p.force_max) for p in c]
+        self._params = [(*p.coefficients, p.enabled, p.gd, p.floor, p.ratio_max, p.force_max) for p in c]
 
     def axis(self, j: int) -> "BankAxis":
         """Axis ``j``'s filter time constant, as the auto tuner sets it (:func:`apply_design`)."""

@@ -195,24 +195,16 @@ def test_a_simulator_that_counts_ipoc_in_cycles_runs_on_the_configured_cycle_tim
 
 def test_what_a_task_puts_off_until_its_reply_runs_after_it_and_an_error_there_stops_the_robot():
     class PutOff(_Step):
+        after: list[int] = []
+
         def after_reply(self):
-            self.after = getattr(self, "after", []) + [len(t.sent)]
+            self.after.append(len(server.transport.sent))  # the replies sent so far
             if len(self.calls) == 3:
                 raise ValueError("learning failed")
 
     task = PutOff([(0, 0, 0.1, 0, 0, 0)] * 10)
     server = RsiServer(ETH, task, freeze_gc=False)
-
-    class T:
-        sent = []
-
-        def sendto(self, data, addr):
-            self.sent.append(data.decode())
-
-    t = T()
-    server.transport = t
-    for ip in range(100, 124, 4):
-        server.datagram_received(FEED.format(ipoc=ip, z=640.0, sol=640.0).encode(), ("127.0.0.1", 50000))
+    sent = _feed(server, range(100, 124, 4), applies=False)
     assert task.after[:3] == [1, 2, 3]  # each after its own reply went out
     assert server.stop and "learning failed" in server.fault and server.counters.hot_path_errors == 0
-    assert all("<Stop>1</Stop>" in r for r in t.sent[3:])  # the robot is told to stop from the next reply
+    assert all("<Stop>1</Stop>" in r for r in sent[3:])  # the robot is told to stop from the next reply
