@@ -6,21 +6,30 @@ numerical substructure (a coupled receptance) the measured motion of one axis fe
 so the target of every axis. With the loop linearised at the trial's data,
 
     e_{j+1} = e_j - P(f) (dILC_{j+1} - dILC_j),
-    P = G + (I - G) W H K G,   W = (I + H K G)^-1,
 
 ``G(f) = diag(exp(-j 2 pi f tau_i))`` the transfer system of each axis (its round-trip delay
 ``tau_i``, from command to measurement), ``K(f) = Ks + j w Cs - w^2 Ms`` the specimen's dynamic
-stiffness and ``H(f)`` the numerical substructure's receptance (its matrices). The MIMO option
-learns from ``L e = P^-1 e`` (evaluated per frequency, the trial zero-padded to twice its length)
+stiffness and ``H(f)`` the numerical substructure's receptance (its matrices). The specimen feels
+the flange's motion before the robot reports it: by the measurement lag ``tau_m`` (the KR C4's
+``RIst`` trails the motion; the force sensor does not), so in the force path the transfer system
+is ``G_a = diag(exp(-j 2 pi f (tau_i - tau_m)))``, command to actual motion:
+
+    P = G + (I - G) W H K G_a,   W = (I + H K G_a)^-1.
+
+The MIMO option learns from ``L e = P^-1 e`` (evaluated per frequency, the trial zero-padded to twice its length)
 instead of ``e``; each axis' own ``Lp`` and ``Q`` then act as in Eq. 1:
 ``dILC_{j+1} = Q (Lp P^-1 e_j + dILC_j)``. For one axis and no specimen stiffness, ``P^-1`` is a
 phase lead of ``tau``: the lead of the one-axis ILC (``ilc.lead_s``).
 
 Identified once, from the first trial it learns from (:meth:`MimoLearning.identify`): ``tau_i`` by
-the cross-correlation of command and measurement, ``Ks``, ``Cs`` and ``Ms`` by least squares of
-the measured force against the measured motion (each axis on its own when the axes moved too
-alike to tell their coupling apart) (the contact specimen's non-linearity is averaged
-into them). The NPC and the task-space P are left out of the model (``Lp`` < 1 gives the margin).
+the cross-correlation of command and measurement; ``tau_m`` as the lag that best explains the
+measured force by a stiffness of the measured motion advanced by it (:func:`measurement_lag`);
+``Ks``, ``Cs`` and ``Ms`` by least squares of the measured force against the measured motion
+advanced by ``tau_m`` (each axis on its own when the axes moved too alike to tell their coupling
+apart; the contact specimen's non-linearity is averaged into them). Fitted against the motion as
+reported, a stiff specimen's force would be read as a large damping and mass (``Ks tau_m`` and
+``Ks tau_m^2 / 2``: 50 and 16 times the maRTHS specimen's). The NPC and the task-space P are
+left out of the model (``Lp`` < 1 gives the margin).
 """
 
 from __future__ import annotations
@@ -39,16 +48,19 @@ MAX_CONDITION = 1e3
 
 @dataclass(frozen=True)
 class CoupledLoop:
-    """What the MIMO option identified: per-axis delays (s), the specimen's K and C."""
+    """What the MIMO option identified: per-axis round-trip delays (s), the measurement lag (s),
+    the specimen's K, C and M."""
 
     delay_s: np.ndarray
     stiffness: np.ndarray
     damping: np.ndarray
     mass: np.ndarray
     coupled: bool  # the specimen's coupling was identifiable (else each axis on its own motion)
+    measurement_lag_s: float = 0.0
 
     def summary(self) -> dict:
-        return {"delay_ms": (self.delay_s * 1e3).round(3).tolist(), "stiffness": self.stiffness.tolist(),
+        return {"delay_ms": (self.delay_s * 1e3).round(3).tolist(),
+                "measurement_lag_ms": round(self.measurement_lag_s * 1e3, 3), "stiffness": self.stiffness.tolist(),
                 "damping": self.damping.tolist(), "mass": self.mass.tolist(), "specimen_coupling_identified":
                 self.coupled}
 
@@ -76,6 +88,39 @@ def specimen_fit(x: np.ndarray, v: np.ndarray, a: np.ndarray, f: np.ndarray
         coef, *_ = np.linalg.lstsq(r / sc, f[:, j], rcond=None)
         ks[j, j], cs[j, j], ms[j, j] = coef / sc
     return ks, cs, ms, False
+
+
+def advanced(x: np.ndarray, lag_s: float, period_s: float, samples: int) -> np.ndarray:
+    """The first ``samples`` rows of ``x`` (cycles, n) advanced by ``lag_s``: ``x(t + lag)``,
+    linear between samples."""
+    t = np.arange(len(x)) * period_s
+    return np.column_stack([np.interp(t[:samples] + lag_s, t, x[:, j]) for j in range(x.shape[1])])
+
+
+def measurement_lag(x: np.ndarray, f: np.ndarray, period_s: float, max_lag_s: float) -> float:
+    """The lag (s, in [0, ``max_lag_s``]) by which the measured motion ``x`` trails the motion that
+    made the force ``f`` (both (cycles, n)): the one whose advanced motion explains ``f`` best by a
+    stiffness (least squares; a grid of 0.25 ms, then a bounded search about its best)."""
+    from scipy.optimize import minimize_scalar
+
+    if max_lag_s <= 0 or not np.any(x) or not np.any(f):
+        return 0.0
+    samples = len(x) - int(np.ceil(max_lag_s / period_s)) - 1
+    if samples < 3 * x.shape[1]:
+        return 0.0
+    fit = f[:samples]
+
+    def residual(lag: float) -> float:
+        xl = advanced(x, lag, period_s, samples)
+        coef, *_ = np.linalg.lstsq(xl, fit, rcond=None)
+        return float(np.sum((fit - xl @ coef) ** 2))
+
+    grid = np.arange(0.0, max_lag_s + 1e-12, 2.5e-4)
+    best = int(np.argmin([residual(g) for g in grid]))
+    lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
+    if hi <= lo:
+        return float(grid[best])
+    return float(minimize_scalar(residual, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6}).x)
 
 
 def round_trip_delay(command: np.ndarray, measured: np.ndarray, period_s: float) -> float:
@@ -112,10 +157,13 @@ class MimoLearning:
         idx = np.clip(np.arange(c) * rec.every, 0, max(rec.steps_done - 1, 0))
         f = rec.force_meas[idx] - rec.force_start
         x = y - rec.z0
+        lag = measurement_lag(x, f, T, float(np.min(delay)))
+        samples = c - int(np.ceil(lag / T)) - 1  # the motion the force was made by: as measured, advanced
+        x = advanced(x, lag, T, samples)
         v = np.gradient(x, T, axis=0)
         a = np.gradient(v, T, axis=0)
-        ks, cs, ms, coupled = specimen_fit(x, v, a, f)
-        self.loop = CoupledLoop(delay, ks, cs, ms, coupled)
+        ks, cs, ms, coupled = specimen_fit(x, v, a, f[:samples])
+        self.loop = CoupledLoop(delay, ks, cs, ms, coupled, lag)
         self._inverse = self._inverse_response(self.loop)
         return self.loop
 
@@ -127,11 +175,13 @@ class MimoLearning:
         w = 2.0 * np.pi * f
         g = np.zeros((len(f), n, n), dtype=complex)
         g[:, range(n), range(n)] = np.exp(-1j * w[:, None] * loop.delay_s[None, :])
+        g_actual = np.zeros_like(g)  # command to the motion the specimen feels
+        g_actual[:, range(n), range(n)] = np.exp(-1j * w[:, None] * (loop.delay_s - loop.measurement_lag_s)[None, :])
         k = (loop.stiffness[None] + 1j * w[:, None, None] * loop.damping[None]
              - (w * w)[:, None, None] * loop.mass[None])
         h = interface_receptance(self.scenario, f)
         eye = np.eye(n)[None]
-        hkg = h @ k @ g
+        hkg = h @ k @ g_actual
         p = g + (eye - g) @ np.linalg.solve(eye + hkg, hkg)
         return np.linalg.inv(p)
 

@@ -117,3 +117,41 @@ def test_the_numerical_substructure_steps_its_state_space():
     assert np.max(np.abs(x[: sc.n] - sc.z0)) > 1e-4  # it moved
     num.reset()
     np.testing.assert_array_equal(num.z, sc.z0)
+
+
+def test_the_mimo_identification_sees_the_specimen_through_the_robot_s_measurement_lag():
+    """RIst trails the motion the specimen feels (here by 10 ms); the force does not. Fitted
+    against the motion as reported, the maRTHS specimen would show ~50x its damping and ~16x its
+    mass; advanced by the identified lag, its K, C and M come back."""
+    from rthshil.control.mimo import advanced, measurement_lag, specimen_fit
+
+    T, lag = 0.004, 0.010
+    k = np.array([[2.3241e6, 8.6123e5], [8.6123e5, 1.0860e6]])
+    c = np.array([[390.7, 52.3], [52.3, 92.2]])
+    m = np.diag([7.685, 0.8095])
+    t = np.arange(2500) * T
+
+    def motion(t):
+        return np.column_stack([1e-3 * np.sin(2 * np.pi * 0.7 * t) + 4e-4 * np.sin(2 * np.pi * 3.1 * t + 1),
+                                5e-4 * np.sin(2 * np.pi * 1.3 * t + 0.3) + 2e-4 * np.sin(2 * np.pi * 4.3 * t)])
+
+    w = 2 * np.pi * np.array([[0.7, 3.1], [1.3, 4.3]])
+    x = motion(t)
+    v = np.column_stack([1e-3 * w[0, 0] * np.cos(w[0, 0] * t) + 4e-4 * w[0, 1] * np.cos(w[0, 1] * t + 1),
+                         5e-4 * w[1, 0] * np.cos(w[1, 0] * t + 0.3) + 2e-4 * w[1, 1] * np.cos(w[1, 1] * t)])
+    a = -np.column_stack([1e-3 * w[0, 0] ** 2 * np.sin(w[0, 0] * t) + 4e-4 * w[0, 1] ** 2 * np.sin(w[0, 1] * t + 1),
+                          5e-4 * w[1, 0] ** 2 * np.sin(w[1, 0] * t + 0.3) + 2e-4 * w[1, 1] ** 2 * np.sin(w[1, 1] * t)])
+    f = x @ k.T + v @ c.T + a @ m.T
+    reported = motion(t - lag)
+    found = measurement_lag(reported, f, T, 0.020)
+    assert abs(found - lag) < 2e-4
+    n = len(t) - int(np.ceil(found / T)) - 1
+    xa = advanced(reported, found, T, n)
+    va = np.gradient(xa, T, axis=0)
+    ks, cs, ms, coupled = specimen_fit(xa, va, np.gradient(va, T, axis=0), f[:n])
+    assert coupled
+    np.testing.assert_allclose(ks, k, rtol=0.01)
+    assert np.max(np.abs(cs - c)) < 0.1 * np.max(np.abs(k)) * T  # the damping, not K times the lag
+    _, c_raw, m_raw, _ = specimen_fit(reported, np.gradient(reported, T, axis=0),
+                                      np.gradient(np.gradient(reported, T, axis=0), T, axis=0), f)
+    assert c_raw[0, 0] > 20 * c[0, 0] and np.max(np.abs(ms - m)) < 0.2 * m_raw[0, 0]
