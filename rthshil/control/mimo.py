@@ -16,14 +16,25 @@ is ``G_a = diag(exp(-j 2 pi f (tau_i - tau_m)))``, command to actual motion:
 
     P = G + (I - G) W H K G_a,   W = (I + H K G_a)^-1.
 
-The MIMO option learns from ``L e = P^-1 e`` (evaluated per frequency, the trial zero-padded to twice its length)
-instead of ``e``; each axis' own ``Lp`` and ``Q`` then act as in Eq. 1:
-``dILC_{j+1} = Q (Lp P^-1 e_j + dILC_j)``. For one axis and no specimen stiffness, ``P^-1`` is a
+The MIMO option learns from ``L e`` instead of ``e``, with
+
+    L = P^-1 D,   D = diag(max(|P_11|, 1), ..., max(|P_nn|, 1))
+
+(evaluated per frequency, the trial zero-padded to twice its length); each axis' own ``Lp`` and
+``Q`` then act as in Eq. 1: ``dILC_{j+1} = Q (Lp L e_j + dILC_j)``. In the model the trial-to-trial
+error then moves by ``I - Lp D``: decoupled, every axis without its loop's phase, and each at the
+loop gain it has alone where that is above 1 (the gain decentralised learning sees too), else at
+1 (the inverse's). Per frequency and axis ``1 - Lp d_i <= min(|1 - Lp P_ii|, 1 - Lp)`` while
+``Lp d_i <= 1``: in the model never slower than decentralised learning on an uncoupled axis, nor
+than learning from ``P^-1 e``. ``P^-1`` alone learns at ``1 - Lp`` everywhere: slower where an
+axis' loop gain is above 1, as theta's is at the maRTHS frame's 2.5 Hz mode, where most of its
+error is. For one axis and no specimen stiffness, ``L`` is a
 phase lead of ``tau``: the lead of the one-axis ILC (``ilc.lead_s``).
 
 Identified once, from the first trial it learns from (:meth:`MimoLearning.identify`): ``tau_i`` by
 the cross-correlation of command and measurement; ``tau_m`` as the lag that best explains the
-measured force by a stiffness of the measured motion advanced by it (:func:`measurement_lag`);
+measured force by a stiffness of the measured motion advanced by it (:func:`measurement_lag`; 0
+where that does not time it, a specimen of masses or a contact, and the summary says so);
 ``Ks``, ``Cs`` and ``Ms`` by least squares of the measured force against the measured motion
 advanced by ``tau_m`` (each axis on its own when the axes moved too alike to tell their coupling
 apart; the contact specimen's non-linearity is averaged into them). Fitted against the motion as
@@ -57,10 +68,12 @@ class CoupledLoop:
     mass: np.ndarray
     coupled: bool  # the specimen's coupling was identifiable (else each axis on its own motion)
     measurement_lag_s: float = 0.0
+    lag_identified: bool = True  # else the lag is 0: the specimen fitted against the motion as measured
 
     def summary(self) -> dict:
         return {"delay_ms": (self.delay_s * 1e3).round(3).tolist(),
-                "measurement_lag_ms": round(self.measurement_lag_s * 1e3, 3), "stiffness": self.stiffness.tolist(),
+                "measurement_lag_ms": round(self.measurement_lag_s * 1e3, 3),
+                "measurement_lag_identified": self.lag_identified, "stiffness": self.stiffness.tolist(),
                 "damping": self.damping.tolist(), "mass": self.mass.tolist(), "specimen_coupling_identified":
                 self.coupled}
 
@@ -97,17 +110,19 @@ def advanced(x: np.ndarray, lag_s: float, period_s: float, samples: int) -> np.n
     return np.column_stack([np.interp(t[:samples] + lag_s, t, x[:, j]) for j in range(x.shape[1])])
 
 
-def measurement_lag(x: np.ndarray, f: np.ndarray, period_s: float, max_lag_s: float) -> float:
+def measurement_lag(x: np.ndarray, f: np.ndarray, period_s: float, max_lag_s: float) -> float | None:
     """The lag (s, in [0, ``max_lag_s``]) by which the measured motion ``x`` trails the motion that
     made the force ``f`` (both (cycles, n)): the one whose advanced motion explains ``f`` best by a
-    stiffness (least squares; a grid of 0.25 ms, then a bounded search about its best)."""
+    stiffness (least squares; a grid of 0.25 ms, then a bounded search about its best). None when
+    the best is at either end of the range (a specimen a stiffness does not time: a hanging mass, a
+    contact), or nothing moved."""
     from scipy.optimize import minimize_scalar
 
     if max_lag_s <= 0 or not np.any(x) or not np.any(f):
-        return 0.0
+        return None
     samples = len(x) - int(np.ceil(max_lag_s / period_s)) - 1
     if samples < 3 * x.shape[1]:
-        return 0.0
+        return None
     fit = f[:samples]
 
     def residual(lag: float) -> float:
@@ -117,9 +132,9 @@ def measurement_lag(x: np.ndarray, f: np.ndarray, period_s: float, max_lag_s: fl
 
     grid = np.arange(0.0, max_lag_s + 1e-12, 2.5e-4)
     best = int(np.argmin([residual(g) for g in grid]))
-    lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
-    if hi <= lo:
-        return float(grid[best])
+    if best == 0 or best == len(grid) - 1:
+        return None
+    lo, hi = grid[best - 1], grid[best + 1]
     return float(minimize_scalar(residual, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6}).x)
 
 
@@ -145,7 +160,7 @@ class MimoLearning:
         self.cycles = cycles
         self.period_s = scenario.solver.command_period_s
         self.loop: CoupledLoop | None = None
-        self._inverse: np.ndarray | None = None
+        self._learning: np.ndarray | None = None
 
     def identify(self, rec: MultiAxisRecord) -> CoupledLoop:
         c, n, T = rec.cycles_done, len(rec.axes), self.period_s
@@ -157,20 +172,20 @@ class MimoLearning:
         idx = np.clip(np.arange(c) * rec.every, 0, max(rec.steps_done - 1, 0))
         f = rec.force_meas[idx] - rec.force_start
         x = y - rec.z0
-        lag = measurement_lag(x, f, T, float(np.min(delay)))
+        found = measurement_lag(x, f, T, float(np.min(delay)))
+        lag = 0.0 if found is None else found  # not identified: the force against the motion as measured
         samples = c - int(np.ceil(lag / T)) - 1  # the motion the force was made by: as measured, advanced
         x = advanced(x, lag, T, samples)
         v = np.gradient(x, T, axis=0)
         a = np.gradient(v, T, axis=0)
         ks, cs, ms, coupled = specimen_fit(x, v, a, f[:samples])
-        self.loop = CoupledLoop(delay, ks, cs, ms, coupled, lag)
-        self._inverse = self._inverse_response(self.loop)
+        self.loop = CoupledLoop(delay, ks, cs, ms, coupled, lag, found is not None)
+        self._learning = self.learning_function(self.loop)
         return self.loop
 
-    def _inverse_response(self, loop: CoupledLoop) -> np.ndarray:
-        """``P(f)^-1`` on the padded trial's frequencies: shape (len(f), n, n)."""
-        n_fft = 2 * self.cycles
-        f = np.fft.rfftfreq(n_fft, self.period_s)
+    def loop_response(self, loop: CoupledLoop) -> np.ndarray:
+        """``P(f)`` on the padded trial's frequencies (:meth:`frequencies`): shape (len(f), n, n)."""
+        f = self.frequencies()
         n = len(loop.delay_s)
         w = 2.0 * np.pi * f
         g = np.zeros((len(f), n, n), dtype=complex)
@@ -182,16 +197,27 @@ class MimoLearning:
         h = interface_receptance(self.scenario, f)
         eye = np.eye(n)[None]
         hkg = h @ k @ g_actual
-        p = g + (eye - g) @ np.linalg.solve(eye + hkg, hkg)
-        return np.linalg.inv(p)
+        return g + (eye - g) @ np.linalg.solve(eye + hkg, hkg)
+
+    def learning_function(self, loop: CoupledLoop) -> np.ndarray:
+        """``L(f) = P(f)^-1 D(f)``, ``D = diag(max(|P_ii|, 1))``: shape (len(f), n, n)."""
+        p = self.loop_response(loop)
+        n = p.shape[1]
+        gain = np.zeros_like(p)
+        gain[:, range(n), range(n)] = np.maximum(np.abs(p[:, range(n), range(n)]), 1.0)
+        return np.linalg.inv(p) @ gain
+
+    def frequencies(self) -> np.ndarray:
+        """The frequencies (Hz) of the trial zero-padded to twice its length."""
+        return np.fft.rfftfreq(2 * self.cycles, self.period_s)
 
     def learning_error(self, rec: MultiAxisRecord) -> np.ndarray:
-        """``P^-1 e`` over the trial (cycles, n); identifies the loop from ``rec`` the first time."""
-        if self._inverse is None:
+        """``L e`` over the trial (cycles, n); identifies the loop from ``rec`` the first time."""
+        if self._learning is None:
             self.identify(rec)
-        assert self._inverse is not None
+        assert self._learning is not None
         e = rec.e_track[: rec.cycles_done]
         n_fft = 2 * self.cycles
         spectrum = np.fft.rfft(e, n=n_fft, axis=0)
-        out = np.einsum("fij,fj->fi", self._inverse, spectrum)
+        out = np.einsum("fij,fj->fi", self._learning, spectrum)
         return np.fft.irfft(out, n=n_fft, axis=0)[: rec.cycles_done]

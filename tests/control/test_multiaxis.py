@@ -155,3 +155,44 @@ def test_the_mimo_identification_sees_the_specimen_through_the_robot_s_measureme
     _, c_raw, m_raw, _ = specimen_fit(reported, np.gradient(reported, T, axis=0),
                                       np.gradient(np.gradient(reported, T, axis=0), T, axis=0), f)
     assert c_raw[0, 0] > 20 * c[0, 0] and np.max(np.abs(ms - m)) < 0.2 * m_raw[0, 0]
+
+
+def test_mimo_learns_each_axis_decoupled_at_its_own_loop_gain():
+    """The MIMO learning function L = P^-1 diag(max(|P_ii|, 1)) makes the model's trial-to-trial
+    map P L diagonal and real, each axis at its loop gain where that is above 1: the phase and the
+    coupling gone; so per frequency it is never slower than decentralised learning nor than
+    P^-1. One axis without a specimen: the delay's phase lead."""
+    from rthshil.control.mimo import CoupledLoop, MimoLearning
+
+    sc = load_multi_axis_scenario("marths-elcentro")
+    k = np.array([[2.3241e6, 8.6123e5], [8.6123e5, 1.0860e6]])
+    loop = CoupledLoop(np.array([0.02, 0.02]), k, np.array([[390.7, 52.3], [52.3, 92.2]]),
+                       np.diag([7.685, 0.8095]), True, 0.01)
+    mimo = MimoLearning(sc, 1000)
+    p, learn = mimo.loop_response(loop), mimo.learning_function(loop)
+    pl = p @ learn
+    gain = np.maximum(np.abs(p[:, [0, 1], [0, 1]]), 1.0)
+    np.testing.assert_allclose(pl[:, [0, 1], [0, 1]], gain, atol=1e-9)
+    np.testing.assert_allclose(pl[:, [0, 1], [1, 0]], 0.0, atol=1e-9)
+    f = mimo.frequencies()
+    mode = int(np.argmin(np.abs(f - 2.5)))
+    assert gain[mode, 1] > 1.02 and np.max(np.abs(p[f < 5][:, 1, 0])) > 0.01  # theta's mode; a coupled loop
+    lp = 0.5
+    assert np.all(np.abs(1 - lp * gain) <= np.abs(1 - lp * p[:, [0, 1], [0, 1]]) + 1e-12)
+    assert np.all(np.abs(1 - lp * gain) <= 1 - lp + 1e-12)
+
+    one = one_axis_as_multi()
+    alone = MimoLearning(one, 100)
+    free = CoupledLoop(np.array([0.02]), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), False, 0.01)
+    w = 2 * np.pi * alone.frequencies()
+    np.testing.assert_allclose(alone.learning_function(free)[:, 0, 0], np.exp(1j * w * 0.02), atol=1e-12)
+
+
+def test_mimo_beats_decentralised_on_both_maRTHS_axes():
+    """The maRTHS problem on the emulated KR16 (the record's first 12 s, 4 trials): MIMO's tracking
+    (J2) is at most decentralised ILC's on x and on theta, both learning with Lp = 0.5."""
+    from rthshil.studies.benchmark_marths import Point, run_point
+
+    j2 = {c: run_point(Point("elcentro", c, 0, trials=4, duration_s=12.0))["runs"][0]["J"] for c in ("ilc", "mimo")}
+    for axis in ("x", "theta"):
+        assert j2["mimo"][axis][1] <= j2["ilc"][axis][1], (axis, j2)
