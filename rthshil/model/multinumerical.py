@@ -117,9 +117,15 @@ class MultiNumericalSubstructure:
             b[:] = 0.0
         self._cur = 0
         self.k = 0
+        self._state_k = -1  # no state worked out yet
 
     def _state(self) -> list[float]:
-        return [a + b for a, b in zip(self._free[self.k], self._heads[self._cur].tolist())]
+        """The state as floats, worked out once per step (the loop asks before the step and the
+        cycle's end after the last one: the next cycle's first step asks again)."""
+        if self._state_k != self.k:
+            self._state_k = self.k
+            self._state_now = [a + b for a, b in zip(self._free[self.k], self._heads[self._cur].tolist())]
+        return self._state_now
 
     @property
     def z(self) -> np.ndarray:
@@ -133,7 +139,7 @@ class MultiNumericalSubstructure:
     def values(self) -> tuple[list[float], list[float]]:
         """The position and velocity per axis as floats (what the loop's per-step arithmetic uses)."""
         s = self._state()
-        return s[: self.n], s[self.n:]
+        return s[: self.n], s[self.n:]  # new lists: the caller may keep them
 
     @property
     def observed(self) -> np.ndarray:

@@ -198,9 +198,9 @@ def summarize(runs: list[dict]) -> list[dict]:
 
 
 def _cells(values: list | None) -> str:
-    if values is None:
-        return " | ".join("-" for _ in J_NAMES)
-    return " | ".join("-" if v is None else (f"{v:.0f}" if i == 0 else f"{v:.2f}") for i, v in enumerate(values))
+    from .benchmark_vrths import criteria_cells
+
+    return criteria_cells(values, len(J_NAMES), j1_decimals=0)
 
 
 def markdown(result: dict) -> str:

@@ -99,10 +99,17 @@ def summarize(runs: list[dict]) -> list[dict]:
     return out
 
 
-def _cells(values: list[float | None] | None) -> str:
+def criteria_cells(values: list[float | None] | None, count: int, j1_decimals: int = 1) -> str:
+    """A table row's criteria cells: J1 (ms) with ``j1_decimals``, the others (%) with two, ``-``
+    for a criterion that is not defined or a run without criteria (``count`` cells)."""
     if values is None:
-        return " | ".join("-" for _ in J_NAMES)
-    return " | ".join("-" if v is None else (f"{v:.1f}" if i == 0 else f"{v:.2f}") for i, v in enumerate(values))
+        return " | ".join("-" for _ in range(count))
+    return " | ".join("-" if v is None else (f"{v:.{j1_decimals}f}" if i == 0 else f"{v:.2f}")
+                      for i, v in enumerate(values))
+
+
+def _cells(values: list[float | None] | None) -> str:
+    return criteria_cells(values, len(J_NAMES))
 
 
 def markdown(result: dict) -> str:
