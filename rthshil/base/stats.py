@@ -1,8 +1,11 @@
 """Percentiles, from samples or from a fixed-bin histogram (one helper for every report).
 
 :class:`Histogram` keeps counts in fixed 1-unit bins (1 us for latencies), so adding a value
-on a hot path is one integer increment, memory is bounded however long the run, and the
-counts of a window (a trial, a minute) are the difference of two copies.
+on a hot path is two integer increments, memory is bounded however long the run, and the
+counts of a window (a trial, a minute) are the difference of two copies. Beside the bins it
+keeps each block's total (:data:`BLOCK` bins), so a percentile reads the blocks and one block's
+bins, not all of them: the server's status asks for them once a second on the event loop the
+robot's datagrams wait on (100 000 bins summed took 0.9 ms there; the blocks, tens of us).
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 QS = (50.0, 99.0, 99.9)
+BLOCK = 1024  # bins per block of a Histogram
 
 
 def _key(q: float, unit: str) -> str:
@@ -32,17 +36,35 @@ def percentiles(values: Sequence[float] | np.ndarray, qs: Iterable[float] = QS, 
 
 class Histogram:
     """Counts of non-negative integers (e.g. latencies in us) in bins 0..bins-1; the last bin
-    holds everything above."""
+    holds everything above. ``counts`` is read-only outside: values go in by :meth:`add` or
+    :meth:`add_values` (the block totals follow them)."""
 
     def __init__(self, bins: int = 100_000, unit: str = "us"):
+        if bins < 1:
+            raise ValueError(f"a histogram needs at least one bin, got {bins}")
         self.counts = np.zeros(bins, dtype=np.int64)
+        self.blocks = [0] * (-(-bins // BLOCK))  # each block's total (a list: the cheapest increment)
         self.unit = unit
         self.n = 0
+        self._top = bins - 1
 
     def add(self, value: int) -> None:
-        i = value if value < len(self.counts) else len(self.counts) - 1
-        self.counts[i if i > 0 else 0] += 1
+        i = value if value < self._top else self._top
+        if i < 0:
+            i = 0
+        self.counts[i] += 1
+        self.blocks[i // BLOCK] += 1
         self.n += 1
+
+    def add_values(self, values: np.ndarray) -> None:
+        """Add many values at once (integers; as :meth:`add`, clipped into the bins)."""
+        idx = np.clip(np.asarray(values, dtype=np.int64), 0, self._top)
+        np.add.at(self.counts, idx, 1)
+        self.n += len(idx)
+        self._sum_blocks()
+
+    def _sum_blocks(self) -> None:
+        self.blocks = np.add.reduceat(self.counts, np.arange(0, len(self.counts), BLOCK)).tolist()
 
     def snapshot(self) -> np.ndarray:
         return self.counts.copy()
@@ -52,13 +74,21 @@ class Histogram:
         h = Histogram(len(self.counts), self.unit)
         h.counts = self.counts - snapshot
         h.n = int(h.counts.sum())
+        h._sum_blocks()
         return h
 
     def percentiles(self, qs: Iterable[float] = QS) -> dict[str, float]:
         """Upper bin edges: ``p99`` is the smallest value at or below which 99 % lie (+1 bin)."""
         if self.n == 0:
             return {}
-        cum = np.cumsum(self.counts)
-        out = {_key(q, self.unit): float(np.searchsorted(cum, q / 100.0 * self.n) + 1) for q in qs}
-        out[f"max_{self.unit}"] = float(np.flatnonzero(self.counts)[-1] + 1)
+        block_cum = np.cumsum(self.blocks)
+        out = {}
+        for q in qs:
+            target = q / 100.0 * self.n
+            b = min(int(np.searchsorted(block_cum, target)), len(self.blocks) - 1)
+            before = int(block_cum[b - 1]) if b else 0
+            cum = np.cumsum(self.counts[b * BLOCK:(b + 1) * BLOCK]) + before  # the running count in block b
+            out[_key(q, self.unit)] = float(b * BLOCK + np.searchsorted(cum, target) + 1)
+        last = max(b for b, c in enumerate(self.blocks) if c)
+        out[f"max_{self.unit}"] = float(last * BLOCK + np.flatnonzero(self.counts[last * BLOCK:(last + 1) * BLOCK])[-1] + 1)
         return out

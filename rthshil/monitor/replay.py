@@ -93,8 +93,7 @@ def _status(rows: np.ndarray) -> dict:
     lat = lat[np.isfinite(lat)]
     hist = Histogram(100_000)
     if len(lat):
-        np.add.at(hist.counts, np.clip(lat.astype(int), 0, 99_999), 1)
-        hist.n = len(lat)
+        hist.add_values(lat.astype(int))
     p = hist.percentiles()
     return {"datagrams": len(rows), "replies": len(rows), "clipped": int(np.count_nonzero(flags & FLAG_CLIPPED)),
             "stop_replies": int(np.count_nonzero(flags & FLAG_STOP)), "ipoc_gaps": int(np.count_nonzero(flags & FLAG_GAP)),

@@ -31,3 +31,25 @@ def test_a_window_is_the_difference_of_two_snapshots_and_overflow_lands_in_the_l
     w = h.since(snap)
     assert w.n == 2 and w.percentiles((50,))["p50_us"] == 501 and w.percentiles()["max_us"] == 1000
     assert percentiles([1e-3, 2e-3], (50,), scale=1e6) == {"p50_us": pytest.approx(1500.0), "max_us": 2000.0}
+
+
+def test_percentiles_read_through_the_block_totals_match_the_order_statistics_across_blocks():
+    rng = np.random.default_rng(1)
+    x = np.concatenate([rng.exponential(8000.0, 30000).astype(int), [-5, 0, 1023, 1024, 2047, 250_000]])
+    one, many = Histogram(100_000), Histogram(100_000)
+    for v in x:
+        one.add(int(v))
+    many.add_values(x)
+    clipped = np.clip(x, 0, 99_999)
+    qs = (0.01, 1, 50, 90, 99, 99.9, 99.99, 100)
+    for h in (one, many):
+        p = h.percentiles(qs)
+        for q in qs:
+            assert p[f"p{q:g}_us"] == np.percentile(clipped, q, method="inverted_cdf") + 1, q
+        assert p["max_us"] == 100_000 and h.n == len(x)
+        assert h.blocks == [int(c.sum()) for c in np.array_split(h.counts, range(1024, 100_000, 1024))]
+    snap = one.snapshot()
+    for v in (3000, 70_000):
+        one.add(v)
+    w = one.since(snap)
+    assert w.percentiles((50, 100)) == {"p50_us": 3001.0, "p100_us": 70_001.0, "max_us": 70_001.0}
