@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from rthshil.model.multiscenario import MultiAxisScenario
 from rthshil.model.scenario import Scenario
 from rthshil.model.settings import ControllerImperfections
@@ -125,10 +123,10 @@ class Cell:
         m = self.plant.measured(t)
         return (m[0] * 1e3, m[1] * 1e3, m[2] * 1e3, m[3] / DEG, m[4] / DEG, m[5] / DEG)
 
-    def axis_forces_at(self, t: float) -> np.ndarray:
+    def axis_forces_at(self, t: float) -> list[float]:
         """A multi-axis cell: the specimen's force on each of the scenario's axes at time ``t``
         (N, N m; positive pulling the flange toward negative). Safe to call from another thread."""
-        return np.array([h.at(t) for h in self.axis_forces])
+        return [h.at(t) for h in self.axis_forces]
 
     def force_at(self, t: float) -> float:
         """The specimen's interface force (N) at time ``t``, interpolated between 1 ms steps

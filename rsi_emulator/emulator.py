@@ -88,6 +88,7 @@ class Emulator(asyncio.DatagramProtocol):
         s = settings
         self._tool = s.tool if s.tool is not None else ToolFrame()  # what hangs on the simulated sensor
         self._tool_offset = any(self._tool.sensor_offset_m)
+        self._tool_turns = not np.array_equal(self._tool.rotation, np.eye(3))  # the sensor turned in the tool
         check_cycle_ms(s.period.cycle_ms, "cycle_ms")
         for name in ("loss", "duplicate", "reorder"):
             if not 0.0 <= getattr(s, name) < 1.0:
@@ -340,21 +341,27 @@ class Emulator(asyncio.DatagramProtocol):
         w = np.concatenate([r_ts.T @ f_t, r_ts.T @ m_t]) + frame.weight_wrench(r_bs)
         return tuple(float(x) for x in w)
 
-    def axes_wrench(self, forces: np.ndarray) -> tuple[float, ...]:
+    def axes_wrench(self, forces) -> tuple[float, ...]:
         """A multi-axis cell's wrench on the sensor, in the sensor's own axes (the flange's turned
         with it; the tool's rotation, offset and weight when there is one): the specimen's force
-        on each axis pulls the flange toward that axis' negative."""
-        on_flange = np.zeros(6)  # force and moment on the flange, Base axes, about the interface point
+        on each axis pulls the flange toward that axis' negative. In floats: the simulated sensor's
+        thread asks at 1 kHz, holding the interpreter the server's thread waits on."""
+        on = [0.0] * 6  # force and moment on the flange, Base axes, about the interface point
         for i, f in zip(self._axis_components, forces):
-            on_flange[i] = -f
+            on[i] = -float(f)
         frame = self._tool
-        r_ts = frame.rotation
-        r_bs = self.robot.orientation() @ r_ts  # base <- tool <- sensor
-        w_f = r_bs.T @ on_flange[:3]  # in the sensor's axes
-        w_m = r_bs.T @ on_flange[3:]
+        r_bs = self.robot.orientation()  # base <- tool <- sensor
+        if self._tool_turns:
+            r_bs = r_bs @ frame.rotation
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r_bs.tolist()
+        f0, f1, f2, m0, m1, m2 = on
+        w = [r00 * f0 + r10 * f1 + r20 * f2, r01 * f0 + r11 * f1 + r21 * f2, r02 * f0 + r12 * f1 + r22 * f2,
+             r00 * m0 + r10 * m1 + r20 * m2, r01 * m0 + r11 * m1 + r21 * m2, r02 * m0 + r12 * m1 + r22 * m2]
         if self._tool_offset:  # the moment about the sensor's origin, not the tool's
-            w_m = w_m + r_ts.T @ np.cross(-np.asarray(frame.sensor_offset_m, dtype=float), r_ts @ w_f)
-        w = np.concatenate([w_f, w_m])
+            r_ts = frame.rotation
+            w_f = np.array(w[:3])
+            w[3:] = (np.array(w[3:]) + r_ts.T @ np.cross(-np.asarray(frame.sensor_offset_m, dtype=float),
+                                                         r_ts @ w_f)).tolist()
         if frame.tool_mass_kg:
-            w += frame.weight_wrench(r_bs)
-        return tuple(w.tolist())
+            w = [a + b for a, b in zip(w, frame.weight_wrench(r_bs).tolist())]
+        return tuple(w)

@@ -33,8 +33,14 @@ class FlangeLoad:
 
     def reset(self) -> None:
         self.specimen.reset(self.start)
-        self.max_offset = np.zeros(6)  # m, m, m, rad, rad, rad
+        self._max = [0.0] * 6  # m, m, m, rad, rad, rad (floats: updated every 1 ms step)
         self._k = 0
+
+    @property
+    def max_offset(self) -> np.ndarray:
+        """The flange's largest actual offset from its start on each of its six axes (m, m, m,
+        rad, rad, rad)."""
+        return np.array(self._max)
 
     @property
     def force(self) -> np.ndarray:
@@ -44,7 +50,7 @@ class FlangeLoad:
         """The specimen over the step the flange just made; its force per axis at the step's end."""
         pose = motion.positions()
         velocity = motion.velocities()
-        mx = self.max_offset
+        mx = self._max
         for i in range(3):
             v = abs(pose[i])
             if v > mx[i]:
