@@ -28,6 +28,8 @@ drive this same object.
 
 from __future__ import annotations
 
+from typing import Generator
+
 import numpy as np
 
 from ..model.scenario import Scenario
@@ -37,6 +39,7 @@ from .compensators import NoCompensation, make_compensator
 from .ilc import IterativeLearningController
 from .ilcauto import AutoTuner, apply_design, identify, interface_receptance, judge_trial
 from .npc import PassivityController
+from .parts import run_parts
 from .record import TrialRecord
 
 
@@ -186,6 +189,11 @@ class HybridLoop:
 
     def end_trial(self) -> TrialRecord:
         """Close the trial and learn from it (Eq. 1). Returns the trial's record."""
+        return run_parts(self.end_trial_steps())
+
+    def end_trial_steps(self) -> Generator[None, None, TrialRecord]:
+        """:meth:`end_trial` as a closing in parts (one here: one axis to learn)."""
+        yield from ()
         rec = self.record
         self._open = False
         self.trial += 1

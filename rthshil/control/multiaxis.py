@@ -21,6 +21,7 @@ force samples (one vector per integrator step) that arrived since the last one.
 from __future__ import annotations
 
 import math
+from typing import Generator, Iterator
 
 import numpy as np
 
@@ -35,6 +36,7 @@ from .ilcauto import AutoTuner, apply_design, identify, judge_trial
 from .mimo import MimoLearning
 from .multirecord import MultiAxisRecord, axis_record
 from .npc import PassivityBank
+from .parts import run_parts
 
 DEFAULT_LIMITS = {"translation": 0.1, "rotation": math.radians(10.0)}
 
@@ -218,6 +220,12 @@ class MultiAxisLoop:
 
     def end_trial(self) -> MultiAxisRecord:
         """Close the trial and learn from it (Eq. 1 per axis, or through the coupling)."""
+        return run_parts(self.end_trial_steps())
+
+    def end_trial_steps(self) -> Generator[None, None, MultiAxisRecord]:
+        """:meth:`end_trial` in parts: the close, then each axis' learning (the coupled learning's
+        error a part before them), for a caller that runs one part between two of the robot's
+        cycles (:meth:`~rthshil.control.trials.TrialDriver.finish_part`)."""
         rec = self.record
         self._open = False
         self.trial += 1
@@ -226,21 +234,25 @@ class MultiAxisLoop:
             comp.end_trial()
         if self.learnable(rec):
             if self.tuners is not None:
-                self._learn_self_tuned(rec)
+                yield from self._learn_self_tuned(rec)
                 return rec
             e = rec.e_track[: rec.cycles_done]
             if self.mimo is not None:
+                yield
                 e = self.mimo.learning_error(rec)
             for j, ilc in enumerate(self.ilc):
+                yield
                 ilc.update(e[:, j])
         return rec
 
-    def _learn_self_tuned(self, rec: MultiAxisRecord) -> None:
+    def _learn_self_tuned(self, rec: MultiAxisRecord) -> Iterator[None]:
         """Eq. 1 on each axis through its self-tuning ILC: identified and designed from the first
-        trial it can learn from, a growing error held or rolled back (as the one-axis loop does)."""
+        trial it can learn from, a growing error held or rolled back (as the one-axis loop does);
+        one axis per part."""
         assert self.tuners is not None
         comparable = not self._compensator_was_settling
         for j, (tuner, ilc) in enumerate(zip(self.tuners, self.ilc)):
+            yield
             view = axis_record(rec, j)
             static = float(self.force_static[j])
             if tuner.identified is None:

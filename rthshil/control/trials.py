@@ -23,8 +23,7 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import asdict, dataclass
-from functools import partial
-from typing import Callable, Literal, Sequence
+from typing import Callable, Generator, Iterator, Literal, Sequence
 
 import numpy as np
 
@@ -37,6 +36,7 @@ from .fidelity import Fidelity
 from .hybrid import HybridLoop
 from .multiaxis import MultiAxisLoop
 from .multirecord import MultiAxisRecord
+from .parts import at_once
 from .record import TrialRecord
 from .touchoff import TouchOff
 
@@ -200,9 +200,10 @@ class TrialDriver:
         self._results: list[TrialResult] = []
         self._first_record: TrialRecord | MultiAxisRecord | None = None
         self._last_record: TrialRecord | MultiAxisRecord | None = None
-        # the closing of a trial that ended in the last cycle (learning from it, its result), done
-        # after that cycle's command went out (finish_trial), or before anything else happens
-        self._closing: Callable[[], None] | None = None
+        # the closing of a trial that ended (learning from it axis by axis, its result): in parts,
+        # one after each reply (finish_part), or all at once (finish_trial) before the next trial
+        # starts or a result is asked for
+        self._closing: Iterator[None] | None = None
         self._row_k: int | None = None  # the last call's trial cycle, None outside a trial
         self._row_record: TrialRecord | MultiAxisRecord | None = None
         self._in_phase = 0  # cycles spent in the present phase
@@ -223,6 +224,12 @@ class TrialDriver:
         return self._results
 
     @property
+    def results_made(self) -> list[TrialResult]:
+        """The results made so far, a trial still closing not closed for it (what an observer
+        that looks every few milliseconds reads: it must not run the closing's parts at once)."""
+        return self._results
+
+    @property
     def first_record(self) -> TrialRecord | MultiAxisRecord | None:
         self.finish_trial()
         return self._first_record
@@ -233,13 +240,25 @@ class TrialDriver:
         return self._last_record
 
     def finish_trial(self) -> None:
-        """Close the trial that ended in the last cycle: Eq. 1 learns from it and its result is
-        made. That cycle returned its command first (the server sends it, then calls this: a
-        trial's end costs the robot's cycle nothing); the next cycle, or asking for a result,
-        does it otherwise. Nothing to do in any other cycle."""
+        """Close the trial that ended (Eq. 1 learns from it and its result is made): whatever of
+        its closing :meth:`finish_part` has not yet done, at once. Before the next trial starts,
+        when a result is asked for, and at :meth:`stop`."""
         closing, self._closing = self._closing, None
         if closing is not None:
-            closing()
+            for _ in closing:
+                pass
+
+    def finish_part(self) -> None:
+        """One part of a trial's closing: Eq. 1 on one axis (or the coupled learning's error),
+        then the trial's result. The cycle that ends a trial returns its command first; the
+        server runs one part after each reply, so that no part keeps the robot's next datagram
+        waiting (a three-axis closing at once took 3 to 9 ms on a loaded 2-core host: late
+        packets). Nothing to do in any other cycle."""
+        if self._closing is not None:
+            try:
+                next(self._closing)
+            except StopIteration:
+                self._closing = None
 
     @property
     def home(self) -> float:
@@ -298,7 +317,6 @@ class TrialDriver:
         steps since the last cycle, the cycles since the last call. Returns the command (m,
         interface coordinates: ``z0`` is the start). ``ready`` False holds the settle phase
         (the next trial starts only when the sensor delivers), as does :attr:`held`."""
-        self.finish_trial()
         self._row_k = None
         self._aux_row = None
         if self._p_home is None and not _finite(position_m):
@@ -362,6 +380,7 @@ class TrialDriver:
         self._in_phase = 0
 
     def _begin_trial(self, position_m: float) -> None:
+        self.finish_trial()  # the last trial learned from before this one starts
         self.trial += 1
         self._next_phase("trial")
         self._invalid = 0
@@ -383,9 +402,9 @@ class TrialDriver:
             self.abort_trial(f"diverged: the numerical interface left z0 +- {self.divergence_limit:g} m")
         elif loop.finished:
             if self._taint is not None:
-                self._close(loop.abort_trial, learned=False, reason=self._taint, repeat=True, later=True)
+                self._close(at_once(loop.abort_trial), learned=False, reason=self._taint, repeat=True, later=True)
             else:
-                self._close(loop.end_trial, learned=True, reason=None, later=True)
+                self._close(loop.end_trial_steps, learned=True, reason=None, later=True)
         return zad
 
     def abort_trial(self, reason: str, repeat: bool = False) -> None:
@@ -393,13 +412,13 @@ class TrialDriver:
         With ``repeat`` the trial is run again (it was spoiled by the host, not the experiment)."""
         if self.phase != "trial" or not self.loop.open:
             return
-        self._close(self.loop.abort_trial, learned=False, reason=reason, repeat=repeat)
+        self._close(at_once(self.loop.abort_trial), learned=False, reason=reason, repeat=repeat)
 
-    def _close(self, end: Callable[[], TrialRecord | MultiAxisRecord], learned: bool, reason: str | None,
-               repeat: bool = False, later: bool = False) -> None:
+    def _close(self, end: Callable[[], Generator[None, None, TrialRecord | MultiAxisRecord]], learned: bool,
+               reason: str | None, repeat: bool = False, later: bool = False) -> None:
         """End the trial: its phase now (the return, or the trial again), and ``end()`` (the
-        loop's end of trial: learn or not) with the trial's result now or, ``later``, in
-        :meth:`finish_trial`."""
+        loop's end of trial in parts: learn or not) with the trial's result now or, ``later``,
+        in :meth:`finish_part` / :meth:`finish_trial`."""
         trial = self.trial
         if repeat:
             self.trial -= 1
@@ -409,16 +428,16 @@ class TrialDriver:
         if self.return_cycles == 0:
             self._command = self._return_target()
             self._next_phase("done" if self.trial >= self.trials else "settle")
-        work = partial(self._result, trial, end, learned, reason, repeat, self._invalid)
-        if later:
-            self._closing = work
-        else:
-            work()
+        self.finish_trial()  # an earlier closing still running (a trial aborted at once after one ended)
+        self._closing = self._result(trial, end, learned, reason, repeat, self._invalid)
+        if not later:
+            self.finish_trial()
 
-    def _result(self, trial: int, end: Callable[[], TrialRecord | MultiAxisRecord], learned: bool,
-                reason: str | None, repeat: bool, invalid: int) -> None:
-        """``end()`` and trial ``trial``'s result from its record."""
-        rec = end()
+    def _result(self, trial: int, end: Callable[[], Generator[None, None, TrialRecord | MultiAxisRecord]],
+                learned: bool, reason: str | None, repeat: bool, invalid: int) -> Iterator[None]:
+        """``end()`` and trial ``trial``'s result from its record, in parts."""
+        rec = yield from end()
+        yield  # the result: a part of its own
         loop = self.loop
         learned = learned and loop.learnable(rec)  # type: ignore[arg-type]
         if isinstance(loop, MultiAxisLoop):

@@ -94,7 +94,12 @@ class TrialMarks(Listener):
         self._hist0 = server.latency.snapshot()
 
     def on_rows(self, rows: np.ndarray) -> None:
-        results = self.task.results
+        self._mark(self.task.results_made)  # every drain: not closing a trial still closing in parts
+
+    def stop(self) -> None:
+        self._mark(self.task.results)  # the run's end: the last trial closed
+
+    def _mark(self, results) -> None:
         while len(self.late) < len(results):
             late = self.emulator.counters["late"]
             self.late.append(late - self._late0)

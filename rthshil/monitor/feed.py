@@ -104,8 +104,10 @@ class MonitorFeed(Listener):
         self._faults()
         self._actions()
 
-    def _trials(self) -> None:
-        results = self.task.results
+    def _trials(self, closing: bool = False) -> None:
+        """The trials not yet sent; ``closing`` (the run's end): a trial still closing closed first
+        (every tick otherwise: the closing's parts run after the replies, not here at once)."""
+        results = self.task.results if closing else self.task.results_made
         while self._trials_sent < len(results):
             r = results[self._trials_sent]
             self._trials_sent += 1
@@ -195,7 +197,7 @@ class MonitorFeed(Listener):
     def stop(self) -> None:
         try:
             self._faults()
-            self._trials()
+            self._trials(closing=True)
             self._send(self._status(self.server.summary()))
             ended = self.server.any_fault
             self._send(wire.event(self._next_seq(), "end", f"run ended{f': {ended}' if ended else ''}"))

@@ -147,6 +147,10 @@ class RthsTask:
     def results(self) -> Sequence[TrialResult]:
         return self.driver.results
 
+    @property
+    def results_made(self) -> Sequence[TrialResult]:
+        return self.driver.results_made
+
     def progress(self) -> Progress:
         d = self.driver
         return Progress(d.phase, d.trial, d.trials, self.loop.cycles, d.held, d.invalid_force_samples)
@@ -252,8 +256,9 @@ class RthsTask:
         return self._row
 
     def after_reply(self) -> None:
-        """A trial that ended in this cycle is learned from now, its command sent."""
-        self.driver.finish_trial()
+        """A trial that ended is closed in parts, one after each reply: its learning axis by axis,
+        then its result (:meth:`~rthshil.control.trials.TrialDriver.finish_part`)."""
+        self.driver.finish_part()
 
     def on_rejected_measurement(self, reason: str) -> None:
         """A trial with a rejected measurement is not learned from: it is repeated."""

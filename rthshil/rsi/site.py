@@ -123,6 +123,10 @@ class SiteTask:
     def results(self) -> Sequence[TrialResult]:
         return ()
 
+    @property
+    def results_made(self) -> Sequence[TrialResult]:
+        return ()
+
     def progress(self) -> Progress | None:
         return Progress(PHASE_PROGRESS[self.core.phase], self.core.trials, 0, 0, self.core.phase == "held",
                         self.stale_cycles)

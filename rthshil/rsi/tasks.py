@@ -72,13 +72,19 @@ class Task(Protocol):
         ...
 
     def after_reply(self) -> None:
-        """The reply to the last datagram is sent: the work the task put off until then (a
-        trial's end: learning from it)."""
+        """The reply to the last datagram is sent: a part of the work the task put off until
+        then (a trial's end: learning from it, one axis per reply)."""
         ...
 
     @property
     def results(self) -> Sequence[TrialResult]:
-        """The trials done so far (none for a task without trials)."""
+        """The trials done so far (none for a task without trials), a trial still closing closed."""
+        ...
+
+    @property
+    def results_made(self) -> Sequence[TrialResult]:
+        """The results made so far, without closing a trial still closing (what an observer
+        reads every few milliseconds on the event loop)."""
         ...
 
     def progress(self) -> Progress | None:
@@ -128,6 +134,10 @@ class TrialFreeTask:
 
     @property
     def results(self) -> Sequence[TrialResult]:
+        return ()
+
+    @property
+    def results_made(self) -> Sequence[TrialResult]:
         return ()
 
     def progress(self) -> Progress | None:

@@ -70,3 +70,28 @@ def test_a_dead_sensor_spoils_the_trial_and_it_runs_again():
     assert all(np.all(ilc.delta == 0.0) for ilc in task.loop.ilc)
     assert task.record_row()[0] != 1  # out of the trial: the row's physics are NaN
     assert np.isnan(task.record_row()[3])
+
+
+def test_a_trial_s_end_is_closed_in_parts_one_after_each_reply_and_learns_as_at_once():
+    """The cycle that ends a trial returns its command; then each reply closes one part: the close,
+    Eq. 1 on x, on y, on z, the result. What it learns is what a closing all at once learns."""
+    sensor = Sensor()
+    parted, whole = task_of(sensor), task_of(sensor)
+    for task in (parted, whole):
+        k = 0
+        while task.phase != "return":
+            drive(task, sensor, 1, start=k)
+            k += 1
+    learned = [[ilc.trials_learned for ilc in parted.loop.ilc]]
+    made = [len(parted.results_made)]
+    for _ in range(6):
+        parted.after_reply()
+        learned.append([ilc.trials_learned for ilc in parted.loop.ilc])
+        made.append(len(parted.results_made))
+    assert learned == [[0, 0, 0], [0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1], [1, 1, 1], [1, 1, 1]]
+    assert made == [0, 0, 0, 0, 0, 1, 1]
+    assert len(whole.results) == 1 and [i.trials_learned for i in whole.loop.ilc] == [1, 1, 1]  # at once
+    for a, b in zip(parted.loop.ilc, whole.loop.ilc):
+        np.testing.assert_array_equal(a.delta, b.delta)
+    assert any(np.any(i.delta) for i in whole.loop.ilc)
+    assert parted.results[0].e_rms_rel == whole.results[0].e_rms_rel
