@@ -36,8 +36,8 @@ def percentiles(values: Sequence[float] | np.ndarray, qs: Iterable[float] = QS, 
 
 class Histogram:
     """Counts of non-negative integers (e.g. latencies in us) in bins 0..bins-1; the last bin
-    holds everything above. ``counts`` is read-only outside: values go in by :meth:`add` or
-    :meth:`add_values` (the block totals follow them)."""
+    holds everything above. ``counts`` is read-only outside: values go in by :meth:`add`,
+    :meth:`add_values` or :meth:`add_counts` (the block totals follow them)."""
 
     def __init__(self, bins: int = 100_000, unit: str = "us"):
         if bins < 1:
@@ -59,11 +59,12 @@ class Histogram:
     def add_values(self, values: np.ndarray) -> None:
         """Add many values at once (integers; as :meth:`add`, clipped into the bins)."""
         idx = np.clip(np.asarray(values, dtype=np.int64), 0, self._top)
-        np.add.at(self.counts, idx, 1)
-        self.n += len(idx)
-        self._sum_blocks()
+        self.add_counts(np.bincount(idx, minlength=len(self.counts)))
 
-    def _sum_blocks(self) -> None:
+    def add_counts(self, counts: np.ndarray) -> None:
+        """Add another histogram's counts, bin by bin (as many bins as this one)."""
+        self.counts = self.counts + counts
+        self.n += int(np.sum(counts))
         self.blocks = np.add.reduceat(self.counts, np.arange(0, len(self.counts), BLOCK)).tolist()
 
     def snapshot(self) -> np.ndarray:
@@ -72,9 +73,7 @@ class Histogram:
     def since(self, snapshot: np.ndarray) -> "Histogram":
         """The values added after ``snapshot`` (of :meth:`snapshot`) as a histogram."""
         h = Histogram(len(self.counts), self.unit)
-        h.counts = self.counts - snapshot
-        h.n = int(h.counts.sum())
-        h._sum_blocks()
+        h.add_counts(self.counts - snapshot)
         return h
 
     def percentiles(self, qs: Iterable[float] = QS) -> dict[str, float]:
