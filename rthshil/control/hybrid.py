@@ -39,7 +39,7 @@ from .compensators import NoCompensation, make_compensator
 from .ilc import IterativeLearningController
 from .ilcauto import AutoTuner, apply_design, identify, interface_receptance, judge_trial
 from .npc import PassivityController
-from .parts import run_parts
+from .parts import at_once
 from .record import TrialRecord
 
 
@@ -187,13 +187,12 @@ class HybridLoop:
         self._zad_sent = zad
         return zad
 
-    def end_trial(self) -> TrialRecord:
-        """Close the trial and learn from it (Eq. 1). Returns the trial's record."""
-        return run_parts(self.end_trial_steps())
-
     def end_trial_steps(self) -> Generator[None, None, TrialRecord]:
         """:meth:`end_trial` as a closing in parts (one here: one axis to learn)."""
-        yield from ()
+        return at_once(self.end_trial)()
+
+    def end_trial(self) -> TrialRecord:
+        """Close the trial and learn from it (Eq. 1). Returns the trial's record."""
         rec = self.record
         self._open = False
         self.trial += 1

@@ -428,7 +428,6 @@ class TrialDriver:
         if self.return_cycles == 0:
             self._command = self._return_target()
             self._next_phase("done" if self.trial >= self.trials else "settle")
-        self.finish_trial()  # an earlier closing still running (a trial aborted at once after one ended)
         self._closing = self._result(trial, end, learned, reason, repeat, self._invalid)
         if not later:
             self.finish_trial()
