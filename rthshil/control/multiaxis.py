@@ -73,6 +73,7 @@ class MultiAxisLoop:
         self._lo, self._hi = (self.z0 - self.limit).tolist(), (self.z0 + self.limit).tolist()
         self.trial = 0
         self._open = False
+        self._unwritten: tuple | None = None  # the last cycle's record rows, until write_record()
         self._observes = len(self.numerical.observed) > 0
         self.record = self._new_record()
 
@@ -124,6 +125,7 @@ class MultiAxisLoop:
         self.npc.reset()
         for comp in self.compensators:
             comp.reset()
+        self.write_record()  # the last trial's last cycle, if nobody asked for it since
         self.record = self._new_record()
         self._zmeas_prev = (self.z0 if z_meas is None else np.asarray(z_meas, dtype=float)).tolist()
         self._zdot_meas = [0.0] * self.n
@@ -138,6 +140,7 @@ class MultiAxisLoop:
         """One command cycle: integrate over ``forces`` (one vector per step), return zad per axis."""
         if not self._open:
             raise RuntimeError("start_trial() first")
+        self.write_record()  # the last cycle's rows, if nobody asked for them since
         rec = self.record
         k = rec.cycles_done
         if k >= self.cycles:
@@ -166,16 +169,16 @@ class MultiAxisLoop:
             num.step(f_ad)
             i += 1
         steps = i - i0
-        if steps:
-            w = 5 * self.n
-            self._steps_flat[i0 * w:i * w] = flat
         rec.steps_done = i
         self._force_ad = f_ad
         if steps:
             span = steps * self.dt
             self._zdot_meas = [(a - b) / span for a, b in zip(zm, self._zmeas_prev)]
             k_new = min(num.k // self.every, self.cycles - 1)
-            for j in range(k, k_new):  # cycles a catch-up skipped: their z from the steps
+            if k_new > k:  # cycles a catch-up skipped: their z from the steps, written now
+                self._write_steps(i0, i, flat)
+                flat = []
+            for j in range(k, k_new):
                 rec.z_cycle[j] = rec.z[j * self.every]
                 rec.observed[j] = np.nan
             k = k_new
@@ -199,14 +202,32 @@ class MultiAxisLoop:
                 rec.faults += 1
                 zad = [x if math.isfinite(x) else held for x, held in zip(zad, self._zad_sent)]
             zad = [min(max(x, a), b) for a, x, b in zip(lo, zad, hi)]
-        w = 4 * self.n
-        self._cycles_flat[k * w:(k + 1) * w] = z + zm + e + zad
+        # the record's rows are written after the reply (write_record): the command goes out first
+        self._unwritten = (i0, i, flat, k, z + zm + e + zad)
         if self._observes:
             rec.observed[k] = num.observed
         rec.cycles_done = k + 1
         self._u_sent = [x - a for x, a in zip(zad, self._z0)]
         self._zad_sent = zad
         return np.array(zad)
+
+    def write_record(self) -> None:
+        """Write the last cycle's rows into the record (its steps' z, z', F', Fd, F'ad and the
+        cycle's z, z'meas, e, zad). :meth:`cycle` leaves them to this so that the command goes
+        out before them; whoever reads the record runs it first (the next cycle, the trial's end,
+        the server's record row after its reply)."""
+        pending = self._unwritten
+        if pending is not None:
+            self._unwritten = None
+            i0, i, flat, k, cycle_row = pending
+            self._write_steps(i0, i, flat)
+            w = 4 * self.n
+            self._cycles_flat[k * w:(k + 1) * w] = cycle_row
+
+    def _write_steps(self, i0: int, i: int, flat: list[float]) -> None:
+        if flat:
+            w = 5 * self.n
+            self._steps_flat[i0 * w:i * w] = flat
 
     def within(self, limit: float) -> bool:
         """The numerical interface within ``z0`` +- ``limit`` (m or rad) on every axis; False once
@@ -226,6 +247,7 @@ class MultiAxisLoop:
         """:meth:`end_trial` in parts: the close, then each axis' learning (the coupled learning's
         error a part before them), for a caller that runs one part between two of the robot's
         cycles (:meth:`~rthshil.control.trials.TrialDriver.finish_part`)."""
+        self.write_record()
         rec = self.record
         self._open = False
         self.trial += 1
@@ -270,6 +292,7 @@ class MultiAxisLoop:
 
     def abort_trial(self) -> MultiAxisRecord:
         """Close the trial without learning from it."""
+        self.write_record()
         self._open = False
         self.trial += 1
         return self.record

@@ -147,7 +147,11 @@ def multi_axis_result(trial: int, rec: MultiAxisRecord, loop: MultiAxisLoop, lea
 
 def _finite(x) -> bool:
     """A measured position (a float, or one per axis) that is finite on every axis."""
-    return math.isfinite(x) if isinstance(x, float) else bool(np.all(np.isfinite(x)))
+    if isinstance(x, float):
+        return math.isfinite(x)
+    if isinstance(x, list):
+        return all(math.isfinite(v) for v in x)
+    return bool(np.all(np.isfinite(x)))
 
 
 class TrialDriver:
@@ -165,6 +169,7 @@ class TrialDriver:
         self.settle_cycles, self.return_cycles = settle_cycles, return_cycles
         self.divergence_limit = divergence_limit_m
         self.z0 = loop.z0
+        self._z0_floats = loop.z0.tolist() if isinstance(loop.z0, np.ndarray) else None  # per axis, as floats
         self.fidelity: Fidelity | None = None
         self.multi_reference: MultiAxisReference | None = None
         if isinstance(loop, MultiAxisLoop):  # several axes: the trial driver's phases on every axis at once
@@ -272,6 +277,9 @@ class TrialDriver:
         under gravity) is seen to, as the specimen feels it, where a frame re-zeroed at each
         trial's start would hide it and move the specimen's contact by the sag."""
         assert self._p_home is not None
+        if isinstance(position_m, list):  # one float per axis (the server's, each cycle: no numpy call)
+            assert self._z0_floats is not None
+            return [z + (p - h) for z, p, h in zip(self._z0_floats, position_m, self._p_home)]  # type: ignore[arg-type]
         return self.z0 + (position_m - self._p_home)
 
     @property
@@ -283,6 +291,8 @@ class TrialDriver:
         if k is None:
             return self._aux_row
         if isinstance(self._row_record, MultiAxisRecord):
+            assert isinstance(self.loop, MultiAxisLoop)
+            self.loop.write_record()  # the cycle's rows, which it left until after its reply
             return (PHASE_CODES["trial"], self.trial, k, *self._row_record.row(k)[1:])
         _, z, zad, zm, f, fd = self._row_record.row(k)  # type: ignore[union-attr]
         return (PHASE_CODES["trial"], self.trial, k, z, zad, zm, f, fd)
@@ -385,7 +395,8 @@ class TrialDriver:
         self._next_phase("trial")
         self._invalid = 0
         self._taint = None
-        self.loop.start_trial(self.measured(position_m) - self.offset)
+        z = self.measured(position_m)
+        self.loop.start_trial(z - self.offset if self.offset else z)  # type: ignore[operator]
 
     def _trial_cycle(self, position_m: float, forces: Sequence[float]) -> float:
         loop, offset = self.loop, self.offset

@@ -106,7 +106,7 @@ class MultiNumericalSubstructure:
         free[0] = self.initial_state
         for k in range(steps):
             free[k + 1] = phi @ free[k] + forcing[k]
-        self._free = free.tolist()
+        self._free = free
         self._step_matrix = np.hstack([phi, self.stepper.h_held[:, 1:]])
         self._buffers = (np.zeros(3 * n), np.zeros(3 * n))
         self._heads = tuple(b[: 2 * n] for b in self._buffers)  # the forced state, views
@@ -124,7 +124,7 @@ class MultiNumericalSubstructure:
         cycle's end after the last one: the next cycle's first step asks again)."""
         if self._state_k != self.k:
             self._state_k = self.k
-            self._state_now = [a + b for a, b in zip(self._free[self.k], self._heads[self._cur].tolist())]
+            self._state_now = np.add(self._free[self.k], self._heads[self._cur]).tolist()
         return self._state_now
 
     @property

@@ -75,8 +75,9 @@ class MultiAxisRthsTask(RthsTask):
                        forces)
         self._z0_floats = self.z0.tolist()
 
-    def _measured(self, pose: tuple[float, ...]) -> np.ndarray:
-        """RIst on the scenario's axes, in SI (m, rad). A rotation axis is the turn of the tool's
+    def _measured(self, pose: tuple[float, ...]) -> list[float]:  # type: ignore[override]
+        """RIst on the scenario's axes, in SI (m, rad), as floats (the driver's and the loop's
+        per-cycle arithmetic is in floats: no numpy call on the hot path). A rotation axis is the turn of the tool's
         orientation since the first pose seen, about the Base's axes (what RKorr A, B, C ask for:
         KUKA's angles of ``R_now R_first^T``), not a difference of RIst's angles, which a start
         pose such as A = -180, C = -180 would flip. The orientations are the force path's
@@ -90,7 +91,7 @@ class MultiAxisRthsTask(RthsTask):
                 self._turn = [math.radians(v) for v in kuka_abc_deg(now[0] @ now[1].T)]
             for j, i in self._turns:
                 out[j] = self._turn[i - 3]
-        return np.array(out)
+        return out
 
     def _no_row(self) -> tuple[float, ...]:
         return (math.nan, 0, -1, *([math.nan] * (5 * len(self.axes))))
@@ -101,7 +102,8 @@ class MultiAxisRthsTask(RthsTask):
     def _correction(self, zad) -> tuple[float, ...]:
         """The command per axis as RKorr (mm, deg), the other axes zero."""
         out = [0.0] * 6
-        for i, x, x0, s in zip(self._pose_index, np.asarray(zad).tolist(), self._z0_floats, self._to_si):
+        for i, x, x0, s in zip(self._pose_index, zad.tolist() if isinstance(zad, np.ndarray) else zad,
+                               self._z0_floats, self._to_si):
             out[i] = (x - x0) / s
         return tuple(out)
 

@@ -196,3 +196,38 @@ def test_mimo_beats_decentralised_on_both_maRTHS_axes():
     j2 = {c: run_point(Point("elcentro", c, 0, trials=4, duration_s=12.0))["runs"][0]["J"] for c in ("ilc", "mimo")}
     for axis in ("x", "theta"):
         assert j2["mimo"][axis][1] <= j2["ilc"][axis][1], (axis, j2)
+
+
+def test_a_cycle_s_record_rows_are_written_after_its_command_and_none_is_lost():
+    """The loop returns its command before it writes the cycle's rows (the server's reply goes out
+    first): they are in the record once anyone asks (write_record, the next cycle, the trial's
+    end), with a catch-up cycle's skipped cycles, and the trial's record is the same whether it
+    was asked for after every cycle or only at the end."""
+    from rthshil.control.multiaxis import MultiAxisLoop
+
+    sc = load_multi_axis_scenario("kist-table1-3d")
+    asked, never = MultiAxisLoop(sc), MultiAxisLoop(sc)
+    for loop in (asked, never):
+        loop.start_trial()
+    rng = np.random.default_rng(5)
+    every = sc.solver.command_every
+    zm = sc.z0.copy()
+    for call in range(59):
+        cycles = 3 if call == 20 else 1  # two datagrams missed: one call integrates three cycles' steps
+        forces = [] if call == 0 else [(sc.static_interface_force_n + rng.normal(0.0, 2.0, sc.n)).tolist()
+                                       for _ in range(cycles * every)]
+        zad = asked.cycle(zm, forces)
+        k = asked.record.cycles_done - 1
+        assert np.isnan(asked.record.z_command[k]).all()  # not yet written: the command first
+        asked.write_record()
+        np.testing.assert_array_equal(asked.record.z_command[k], zad)
+        np.testing.assert_array_equal(never.cycle(zm, forces), zad)
+        zm = zm + rng.normal(0.0, 1e-5, sc.n)
+    a, b = asked.abort_trial(), never.abort_trial()
+    assert a.cycles_done == b.cycles_done == 61 and a.steps_done == b.steps_done == 60 * every
+    for name in ("z", "zdot", "force_meas", "force_damping", "force_ad", "z_cycle", "z_meas", "e_track", "z_command"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    assert np.isfinite(b.z_cycle[:61]).all() and np.isfinite(b.z_command[[19, 22]]).all()
+    assert np.isnan(b.z_command[20:22]).all()  # the two cycles no datagram came for: no command
+    np.testing.assert_array_equal(b.z_cycle[20:22], b.z[[20 * every, 21 * every]])  # theirs from the steps
+    assert (b.force_meas[: 60 * every] != 0.0).all()  # every step's force is in
