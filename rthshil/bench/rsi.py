@@ -109,7 +109,7 @@ def run(datagrams: int = 2500, period: CommandPeriod = DEFAULT_PERIOD, monitor_p
         rtt_echo: list[float] = []
         matched = garbage = 0
         ipoc = 115859599
-        client_rt = _client_priority(priority)  # the robot's stand-in as well, for the loop only
+        client_rt = client_priority(priority)  # the robot's stand-in as well, for the loop only
         pages_cpu0 = [pg.cpu_s() for pg in pages]
         t_next = time.perf_counter()
         t_loop = t_next
@@ -172,7 +172,7 @@ def run(datagrams: int = 2500, period: CommandPeriod = DEFAULT_PERIOD, monitor_p
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _client_priority(priority: int | None) -> str | None:
+def client_priority(priority: int | None) -> str | None:
     """SCHED_FIFO one below the server's for the client's send/receive loop (started after the
     pages, which must not inherit it); None when not asked for or not permitted."""
     if priority is None:

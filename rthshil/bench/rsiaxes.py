@@ -7,13 +7,16 @@ six-axis scenario (:data:`SIX_AXES`: the interface body turning and translating 
 spring, a coupled 6 x 6 specimen). One client sends controller-style ``<Rob>`` datagrams every
 4 ms to both, one after the other, and measures each round trip; each server reports its own
 arrival-to-``sendto`` latency. ``p99_ratio_six_to_one`` is the six-axis server's p99 over the
-one-axis server's (both as the servers measure them, and as the client does).
+one-axis server's (both as the servers measure them, and as the client does). With a ``priority``
+(``--realtime-priority N``) both servers run at SCHED_FIFO N, as deploy/rthshil.toml runs the server,
+and the client one below it, where the host permits.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -23,6 +26,7 @@ from pathlib import Path
 
 from ..base.stats import percentiles
 from ..model.period import DEFAULT_PERIOD
+from .rsi import client_priority
 
 SIX_AXES = """# a six-axis interface for the hot-path benchmark (rthshil bench rsi --axes 6)
 name = "six-axes-bench"
@@ -50,7 +54,8 @@ ROB = ('<Rob Type="KUKA">\r\n<RIst X="1200.00000" Y="0.00000" Z="900.00000" A="0
 
 
 def serve_main(argv: list[str]) -> int:
-    """``python -m rthshil.bench.rsiaxes SCENARIO PORT SECONDS JSON RECORD``: one server run."""
+    """``python -m rthshil.bench.rsiaxes SCENARIO PORT SECONDS JSON RECORD [PRIORITY]``: one server
+    run (with a PRIORITY at SCHED_FIFO, the deployed ``[realtime] priority``)."""
     import can
 
     from ftsensor import SimulatedSensor
@@ -58,16 +63,17 @@ def serve_main(argv: list[str]) -> int:
     from ..model.multiscenario import load_any_scenario
     from ..protocol.ethernet import default_config_path, load_ethernet_config
     from ..rsi.serve import ServeRun, serve
-    from ..rsi.settings import ServeConfig
+    from ..rsi.settings import RealtimeSection, ServeConfig
 
     scenario, port, seconds, out, record = argv[0], int(argv[1]), float(argv[2]), argv[3], argv[4]
+    priority = int(argv[5]) if len(argv) > 5 else None
     channel = f"rthshil-bench-axes-{port}"
     dev = can.Bus(interface="virtual", channel=channel)
     sim = SimulatedSensor(dev)
     sim.start()
     eth = load_ethernet_config(default_config_path("cartesian"))
     try:
-        summary = asyncio.run(serve(ServeConfig(), ServeRun(
+        summary = asyncio.run(serve(ServeConfig(realtime=RealtimeSection(priority=priority)), ServeRun(
             "rths", eth, "127.0.0.1", port, "127.0.0.1", load_any_scenario(scenario), trials=1000,
             duration_s=seconds, record=record, can=f"virtual:{channel}")))
     finally:
@@ -76,7 +82,8 @@ def serve_main(argv: list[str]) -> int:
     Path(out).write_text(json.dumps({"latency": summary["latency"], "replies": summary["replies"],
                                      "rejected": summary["rejected"], "task": summary["task"]["task"],
                                      "fault": summary.get("fault"), "gc_young_max_us": summary.get("gc_young_max_us"),
-                                     "starved_ticks": summary.get("starved_ticks")}))
+                                     "starved_ticks": summary.get("starved_ticks"),
+                                     "realtime": summary.get("realtime")}))
     return 0
 
 
@@ -101,7 +108,9 @@ def _wait_ready(sock: socket.socket, port: int, timeout_s: float = 60.0) -> int:
     raise TimeoutError(f"the server on {port} did not answer within {timeout_s:g} s")
 
 
-def run(datagrams: int = 10_000, axes: int = 6) -> dict:
+def run(datagrams: int = 10_000, axes: int = 6, priority: int | None = None) -> dict:
+    """The bench; with ``priority`` both servers run at SCHED_FIFO ``priority`` (the deployed
+    real-time tuning, where permitted) and the client one below it."""
     if axes != 6:
         raise ValueError("the bench compares one axis with six (--axes 6)")
     tmp = Path(tempfile.mkdtemp(prefix="rthshil-bench-axes-"))
@@ -114,7 +123,8 @@ def run(datagrams: int = 10_000, axes: int = 6) -> dict:
         for lane, scenario in lanes.items():
             ports[lane] = _free_port()
             procs[lane] = subprocess.Popen([sys.executable, "-m", "rthshil.bench.rsiaxes", scenario, str(ports[lane]),
-                                            str(seconds), str(tmp / f"{lane}.json"), str(tmp / f"{lane}.csv")],
+                                            str(seconds), str(tmp / f"{lane}.json"), str(tmp / f"{lane}.csv"),
+                                            *([str(priority)] if priority is not None else [])],
                                            stderr=open(tmp / f"{lane}.err", "w"))
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             s.bind(("127.0.0.1", 0))
@@ -130,6 +140,7 @@ def run(datagrams: int = 10_000, axes: int = 6) -> dict:
                 pass
             s.settimeout(0.5)
         rtt: dict[str, list[float]] = {lane: [] for lane in lanes}
+        client_rt = client_priority(priority)  # the robot's stand-in as well, for the loop only
         t_next = time.perf_counter()
         for i in range(datagrams):
             order = ("one", "six") if i % 2 == 0 else ("six", "one")  # neither always first
@@ -144,6 +155,8 @@ def run(datagrams: int = 10_000, axes: int = 6) -> dict:
                     pass
             t_next += period.cycle_s
             time.sleep(max(0.0, t_next - time.perf_counter()))
+        if client_rt is not None:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         for lane, p in procs.items():
             p.terminate()  # SIGTERM: the run ends and writes its summary
         servers = {}
@@ -163,6 +176,7 @@ def run(datagrams: int = 10_000, axes: int = 6) -> dict:
                 "client_measured": client, "replies": {lane: servers[lane]["replies"] for lane in lanes},
                 "faults": {lane: servers[lane]["fault"] for lane in lanes},
                 "gc_young_max_us": {lane: servers[lane]["gc_young_max_us"] for lane in lanes},
+                "server_realtime": {lane: servers[lane]["realtime"] for lane in lanes}, "client_realtime": client_rt,
                 "p99_ratio_six_to_one": ratio, "client_p99_ratio_six_to_one": client_ratio, "target_ratio": 1.2,
                 "pass": bool(ratio is not None and ratio <= 1.2)}
     finally:

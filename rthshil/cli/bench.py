@@ -35,7 +35,8 @@ def add_parser(sub) -> None:
     p.add_argument("--pages", type=count, default=2, help="rsi --monitor: pages watching (headless Chromium)")
     p.add_argument("--rounds", type=count, default=3, help="rsi --monitor: runs without and with, alternating")
     p.add_argument("--realtime-priority", type=number(int, 1, 99), metavar="N",
-                   help="rsi --monitor: run the server at SCHED_FIFO N, as deploy/rthshil.toml does (80)")
+                   help="rsi --monitor, rsi --axes 6: run the servers at SCHED_FIFO N, as deploy/rthshil.toml "
+                        "does (80), the client one below")
     p.add_argument("--target", help="latency: the KR C4's address and the port to listen on, ROBOT[:PORT]")
     p.add_argument("--emulate", action="store_true", help="latency: run against the emulator")
     add_motion_model_arg(p)
@@ -106,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         if args.axes is not None:
             from ..bench.rsiaxes import run as bench_axes
 
-            write_json(args.json, bench_axes(args.datagrams or 10_000, args.axes))
+            write_json(args.json, bench_axes(args.datagrams or 10_000, args.axes, args.realtime_priority))
             return 0
         out = bench_rsi(args.datagrams or 2500)
         out.pop("rtt_server_ns")

@@ -178,6 +178,16 @@ def health_from_args(args: argparse.Namespace):
     return TrialHealth(args.max_late_share, args.max_stale_share, args.max_late_run_ms * 1e-3)
 
 
+def apply_realtime(args: argparse.Namespace) -> dict[str, str] | None:
+    """The loopback's ``--realtime-priority``: SCHED_FIFO for the process, before its threads start
+    (they inherit it); what was applied, for the JSON, or None without the option."""
+    if args.realtime_priority is None:
+        return None
+    from ..rsi import realtime
+
+    return realtime.apply(args.realtime_priority)
+
+
 def run_job(job, launcher, args: argparse.Namespace):
     """Run a loopback's coroutine; on a fault say it in one line, write what the run's parts
     reported to ``--json`` and return None. The monitor is closed either way."""

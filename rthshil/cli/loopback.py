@@ -18,6 +18,7 @@ from .common import (
     add_motion_model_arg,
     add_scenario_args,
     add_touch_off_arg,
+    apply_realtime,
     controlled_scenario,
     health_from_args,
     monitor_launcher,
@@ -84,11 +85,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"rthshil loopback: {scenario.name}, {transfer.actuator}, tau = {transfer.pre_delay_s * 1e3:g} + "
           f"{transfer.post_delay_s * 1e3:g} ms, {args.trials} trials, cycle {period.cycle_ms:g} ms (RSI over UDP "
           "127.0.0.1, CAN on the virtual bus)", file=sys.stderr)
-    realtime_report = None
-    if args.realtime_priority is not None:
-        from ..rsi import realtime
-
-        realtime_report = realtime.apply(args.realtime_priority)  # before the threads start: they inherit it
+    realtime_report = apply_realtime(args)
     launcher = monitor_launcher(args)  # its address checked before anything starts
     monitor = None
     if launcher is not None:

@@ -9,7 +9,15 @@ import time
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
 from ..control.trials import TrialResult
-from .common import controller_overrides, health_from_args, monitor_launcher, options_for, period_from_args, run_job
+from .common import (
+    apply_realtime,
+    controller_overrides,
+    health_from_args,
+    monitor_launcher,
+    options_for,
+    period_from_args,
+    run_job,
+)
 
 
 def _unsupported(args: argparse.Namespace, loopback: bool = False) -> list[str]:
@@ -103,6 +111,7 @@ def run_multi_axis_loopback_cli(args: argparse.Namespace) -> int:
     print(f"rthshil loopback: {scenario.name} over {', '.join(scenario.axes)}, {transfer.actuator}, tau = "
           f"{transfer.pre_delay_s * 1e3:g} + {transfer.post_delay_s * 1e3:g} ms, {args.trials} trials, cycle "
           f"{period.cycle_ms:g} ms", file=sys.stderr)
+    realtime_report = apply_realtime(args)
     launcher = monitor_launcher(args)
     monitor = None
     if launcher is not None:
@@ -117,6 +126,8 @@ def run_multi_axis_loopback_cli(args: argparse.Namespace) -> int:
     out = result.as_dict()
     if launcher is not None:
         out["monitor"] = launcher.summary()
+    if realtime_report is not None:
+        out["realtime"] = realtime_report
     write_json(args.json, out)
     t = result.campaign.trials
     print(f"loopback: {len(t)} trials over {', '.join(scenario.axes)}, e_rms_rel {t[0].e_rms_rel:.3e} -> "

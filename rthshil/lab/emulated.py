@@ -90,8 +90,12 @@ class EmulatedLab:
         emu_task: asyncio.Task | None = None
         runner: ServerRunner | None = None
         try:
-            await self.sensor.start()
-            await self.sensor.tare(tare_samples)
+            try:
+                await self.sensor.start()
+                await self.sensor.tare(tare_samples)
+            except (TimeoutError, OSError) as exc:  # a starved host can keep the simulated sensor from answering
+                raise LoopbackFault(f"the simulated force sensor did not answer at the start ({exc}): its thread "
+                                    "did not run in time (a busy host); run it again") from None
             server = RsiServer(self.eth, task, "127.0.0.1", self.limits, period=self.period)
             runner = ServerRunner(server, "127.0.0.1", 0, listeners(server, emu), status_log=False)
             port = await runner.start()
@@ -114,6 +118,13 @@ class EmulatedLab:
         return LabRun(server, server_summary, emu_summary, self.sensor.summary())
 
 
+class LoopbackFault(RuntimeError):
+    """The loopback could not run a trial (said in one line by the CLI); :attr:`summary` is what
+    the run's parts reported (the CLI's JSON)."""
+
+    summary: dict | None = None
+
+
 def cut_short(finished: bool, emulator_summary: dict) -> str | None:
     """The fault of a run whose emulated controller stopped before the campaign ended (an
     ``RSITimeout`` after a starved host's late replies, a ``Stop`` it acted on): None if the
@@ -123,4 +134,4 @@ def cut_short(finished: bool, emulator_summary: dict) -> str | None:
     return f"the emulated KR C4 stopped before the campaign ended: {emulator_summary.get('stop')}"
 
 
-__all__ = ["EmulatedLab", "LabRun", "SIMULATED_REPLY_TIMEOUT_S", "cut_short"]
+__all__ = ["EmulatedLab", "LabRun", "LoopbackFault", "SIMULATED_REPLY_TIMEOUT_S", "cut_short"]

@@ -42,16 +42,9 @@ from ..studies.multivirtual import MultiAxisCampaign
 from ..studies.virtual import CampaignResult
 from ..transfer.registry import actuator_kind
 from ..transfer.settings import TransferSettings
-from .emulated import EmulatedLab, cut_short
+from .emulated import EmulatedLab, LoopbackFault, cut_short
 
 _channels = itertools.count()
-
-
-class LoopbackFault(RuntimeError):
-    """The loopback could not run a trial (said in one line by the CLI); :attr:`summary` is what
-    the run's parts reported (the CLI's JSON)."""
-
-    summary: dict | None = None
 
 
 @dataclass

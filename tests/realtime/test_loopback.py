@@ -101,3 +101,18 @@ def test_a_controller_that_stops_before_the_campaign_ends_is_a_fault():
     stopped = {"stop": "KSS29002 ETHERNET1 return error RSITimeout"}
     assert cut_short(True, stopped) is None
     assert "RSITimeout" in cut_short(False, stopped)
+
+
+def test_a_simulated_sensor_that_does_not_answer_at_the_start_is_a_fault_in_one_line(monkeypatch, tmp_path, capsys):
+    """A host so busy that the simulated sensor's thread cannot answer the driver's identity
+    request (seen with two loopbacks at SCHED_FIFO on 2 cores): the CLI says so in one line and
+    exits 1, no traceback."""
+    from ftsensor import SimulatedSensor
+
+    monkeypatch.setattr(SimulatedSensor, "start", lambda self: None)  # its thread never runs: no reply
+    out = tmp_path / "run.json"
+    code = main(["loopback", "--trials", "1", "--quiet", "--json", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "the simulated force sensor did not answer" in err and "no reply to SERIAL" in err
+    assert "Traceback" not in err
