@@ -94,6 +94,7 @@ class RthsTask:
         self._stale_limit = health.max_stale_force_share * steps  # steps
         self._late = 0  # cycles late or missed in the present trial
         self._late_run = 0  # of them in a row, up to now
+        self._trial_dicts: list[dict] = []  # the closed trials' results as the summary gives them, made once each
         self.repeats_by_cause: dict[str, int] = {}
 
     def _spoil(self, reason: str, cause: str) -> None:
@@ -276,4 +277,16 @@ class RthsTask:
                 "repeated_by_cause": dict(self.repeats_by_cause), "health": asdict(self.health),
                 "force_age_us": self.forces.age.percentiles((50, 99, 99.9, 99.99)),
                 "touch_off": None if self.driver.touch_off is None else self.driver.touch_off.summary(),
-                "trials": [r.as_dict() for r in self.results]}
+                "trials": self._closed_trials()}
+
+    def _closed_trials(self) -> list[dict]:
+        """The trials closed so far, as dicts, each made once. While the campaign runs not
+        :attr:`results`: the runner asks for the summary once a second, and that would close a
+        trial that is closing in parts all at once, on the loop, between two of the robot's
+        datagrams (3 ms in a 3-D run), and making every trial's dict again each second grew with
+        the campaign. Once it is done (or stopped, or faulted) every trial is closed first."""
+        d = self.driver
+        made = d.results if d.finished or self.fault is not None else d.results_made
+        done = self._trial_dicts
+        done.extend(r.as_dict() for r in made[len(done):])
+        return list(done)

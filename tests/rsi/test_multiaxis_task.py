@@ -84,12 +84,16 @@ def test_a_trial_s_end_is_closed_in_parts_one_after_each_reply_and_learns_as_at_
             k += 1
     learned = [[ilc.trials_learned for ilc in parted.loop.ilc]]
     made = [len(parted.results_made)]
+    summarised = [len(parted.summary()["trials"])]  # the runner's status once a second runs no part
     for _ in range(6):
         parted.after_reply()
         learned.append([ilc.trials_learned for ilc in parted.loop.ilc])
         made.append(len(parted.results_made))
+        summarised.append(len(parted.summary()["trials"]))
     assert learned == [[0, 0, 0], [0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1], [1, 1, 1], [1, 1, 1]]
     assert made == [0, 0, 0, 0, 0, 1, 1]
+    assert summarised == made
+    assert parted.summary()["trials"] == [r.as_dict() for r in parted.results]
     assert len(whole.results) == 1 and [i.trials_learned for i in whole.loop.ilc] == [1, 1, 1]  # at once
     for a, b in zip(parted.loop.ilc, whole.loop.ilc):
         np.testing.assert_array_equal(a.delta, b.delta)
