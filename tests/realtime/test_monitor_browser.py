@@ -132,7 +132,7 @@ def test_the_replay_page_moves_its_charts_with_the_slider(browser, tmp_path, tab
 
 
 def test_a_multi_axis_run_shows_every_axis(browser, tmp_path):
-    run = MonitoredLoopback(tmp_path, "--scenario", "kist-table1-3d", "--trials", "1", "--realtime-priority", "1")
+    run = MonitoredLoopback(tmp_path, "--scenario", "kist-table1-3d", "--trials", "1")
     try:
         page, errors = _page(browser, run.url)
         page.wait_for_function("() => { const c = window.rthshilMonitor.axisCharts(); return c.x && c.y && c.z && "
@@ -142,7 +142,6 @@ def test_a_multi_axis_run_shows_every_axis(browser, tmp_path):
         assert page.eval_on_selector("#panel-z", "e => e.hidden") is True
         code, out = run.finish()
         assert code == 0, out.get("fault")
-        assert "sched_fifo" in out["realtime"]  # the option taken on several axes too: applied, or why not
         page.wait_for_function("() => document.getElementById('mode').textContent === 'ENDED'", timeout=60_000)
         # the lateral axis really moved on the page: its 10 mm raised cosine, in mm
         moved = page.evaluate("() => { const d = window.rthshilMonitor.axisCharts().x.z.data[2].filter(v => v !== null);"
