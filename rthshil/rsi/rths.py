@@ -289,4 +289,4 @@ class RthsTask:
         made = d.results if d.finished or self.fault is not None else d.results_made
         done = self._trial_dicts
         done.extend(r.as_dict() for r in made[len(done):])
-        return list(done)
+        return [dict(t) for t in done]  # copies: a reader that adds to one does not change the next summary
