@@ -99,11 +99,10 @@ class MultiAxisRthsTask(RthsTask):
     def _idle_row(self) -> tuple[float, ...]:
         return (PHASE_CODES[self.driver.phase], self.driver.trial, -1, *([math.nan] * (5 * len(self.axes))))
 
-    def _correction(self, zad) -> tuple[float, ...]:
-        """The command per axis as RKorr (mm, deg), the other axes zero."""
+    def _correction(self, zad: np.ndarray) -> tuple[float, ...]:  # type: ignore[override]
+        """The command per axis (the driver's, an array) as RKorr (mm, deg), the other axes zero."""
         out = [0.0] * 6
-        for i, x, x0, s in zip(self._pose_index, zad.tolist() if isinstance(zad, np.ndarray) else zad,
-                               self._z0_floats, self._to_si):
+        for i, x, x0, s in zip(self._pose_index, zad.tolist(), self._z0_floats, self._to_si):
             out[i] = (x - x0) / s
         return tuple(out)
 
