@@ -123,6 +123,15 @@ class SiteCore:
             return self.predictor.steps > 0
         return self.ramp.phase in ("ramp", "settle", "average")
 
+    @property
+    def dead_sensor_after_s(self) -> float | None:
+        """How long the sensor may give no valid force while a hold is read (the probe, a slow
+        hold: it waits for fresh samples, ``site.slow.sensor_dead_s``); None in real time, whose
+        steps cannot wait (the force channel's ``fault_after_s`` rules there)."""
+        if self.phase == "probe" or (self.phase == "ready" and self.predictor is None):
+            return self.settings.slow.sensor_dead_s
+        return None
+
     def submit(self, disp: np.ndarray, vel: np.ndarray, accel: np.ndarray, time_s: float,
                now_s: float) -> str | None:
         """A client's trial (its element DOFs' displacement, velocity, acceleration in its units, and

@@ -41,10 +41,13 @@ class SlowSettings:
     corrections: int = 3  # that many times, then the hold is accepted and counted as unsettled
     same_target_mm: float = 1e-4  # a trial this close to the last one is not imposed again
     probe_mm: float = 0.5  # the stiffness probe's amplitude (when stiffness_n_per_m is not given)
+    # a hold (or the probe) waits for fresh force samples: a stale one is never in its mean. No
+    # valid force for this long while one is read is a dead sensor (the run faults, the robot held)
+    sensor_dead_s: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("max_speed_mm_s", "settle_s", "average_s", "tolerance_mm", "settle_timeout_s",
-                     "same_target_mm", "probe_mm"):
+                     "same_target_mm", "probe_mm", "sensor_dead_s"):
             _positive(f"site.slow.{name}", getattr(self, name))
         if not (isinstance(self.corrections, int) and 0 <= self.corrections <= 20):
             raise ConfigError(f"'site.slow.corrections' must be 0..20, got {self.corrections!r}")

@@ -7,10 +7,13 @@ behind it) and returns the core's command as ``RKorr.Z``. The client's session
 (:mod:`rthshil.site`) puts the trials into the same core and reads its readings; it runs in the
 same event loop, so no lock is needed.
 
-A force older than the channel's ``fault_after_s`` (a dead sensor) while a reading depends on it
-(the probe, a hold being read, real-time steps) faults the run with the robot held; before that
-(the robot resting, no client yet) it is counted. A stale sample is never part of a mean (the rest
-at the start, a hold's reading): that mean takes one more cycle. the server's own rules (limits, implausible poses, the watchdog) apply as for every task.
+No valid force while a reading depends on it, for longer than a hold waits (the probe, a slow
+hold: ``site.slow.sensor_dead_s``) or than real-time steps can (the channel's ``fault_after_s``),
+is a dead sensor: the run faults with the robot held. Before that (the robot resting, no client
+yet) a gap longer than ``fault_after_s`` is counted; the oldest force a reading waited on is in
+the summary (``max_force_age_ms``). A stale sample is never part of a mean (the rest at the
+start, a hold's reading): that mean takes one more cycle. The server's own rules (limits,
+implausible poses, the watchdog) apply as for every task.
 The record row of a cycle: phase (0 settle or probe, 1 the client's trials, 3 held or done),
 the client's trial count, the cycle, the target, the command and the measured Z (m, absolute
 from the start's zero), the axis force less the start's (N).
@@ -50,6 +53,7 @@ class SiteTask:
         self.cycles = 0
         self.stale_cycles = 0
         self.sensor_gaps = 0  # cycles without a valid force for fault_after_s while nothing was read
+        self.max_force_age_s = 0.0  # the oldest newest-valid force while a reading depended on it
         self.rejected_measurements = 0
         self._home_mm: float | None = None
         self._row: tuple[float, ...] = NO_ROW
@@ -87,8 +91,11 @@ class SiteTask:
             self.stale_cycles += 1
             s = self.sensor.valid_sample_at(t_arrival)
             age = t_arrival - s.t if s is not None else math.inf
-            if age > self.force.fault_after_s and core.measuring:
-                self._fail(f"force sensor: no valid force for {min(age, 1e3) * 1e3:.0f} ms")
+            if core.measuring:
+                self.max_force_age_s = max(self.max_force_age_s, min(age, 1e3))
+                held = core.dead_sensor_after_s
+                if age > (held if held is not None else self.force.fault_after_s):
+                    self._fail(f"force sensor: no valid force for {min(age, 1e3) * 1e3:.0f} ms")
             elif age > self.force.fault_after_s:
                 self.sensor_gaps += 1  # nothing was being read: counted
         cmd = core.cycle(t_arrival, measured, np.array([f]))
@@ -145,7 +152,7 @@ class SiteTask:
 
     def summary(self) -> dict:
         return {"task": self.name, "cycles": self.cycles, "fault": self.fault, "stale_force_cycles": self.stale_cycles,
-                "sensor_gap_cycles": self.sensor_gaps,
+                "sensor_gap_cycles": self.sensor_gaps, "max_force_age_ms": self.max_force_age_s * 1e3,
                 "rejected_measurements": self.rejected_measurements, "site": self.core.summary()}
 
 

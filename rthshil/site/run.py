@@ -134,9 +134,12 @@ def _stderr(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def _summary(run: SiteRun, lab: str, scenario: Scenario, core: SiteCore, task: SiteTask, sup: SiteSupervisor,
+def site_summary(run: SiteRun, lab: str, scenario: Scenario, core: SiteCore, task: SiteTask, sup: SiteSupervisor,
              server_summary: dict, extra: dict) -> dict:
-    faults = [f for f in (sup.fault, task.fault, core.fault, server_summary.get("fault")) if f]
+    """The run's JSON: ``fault`` is its first cause, ``faults`` all of them in order."""
+    # the core's fault is the first reason the robot was held (each of the others holds it through
+    # the core); what followed from it (the robot stopped, the client's session cut) comes after
+    faults = [f for f in (core.fault, sup.fault, task.fault, server_summary.get("fault")) if f]
     fault = faults[0] if faults else None
     return {"mode": "site", "protocol": run.protocol, "transport": run.transport, "lab": lab,
             "site_mode": run.mode, "scenario": scenario.name, "specimen": scenario.specimen.model,
@@ -169,7 +172,7 @@ async def run_emulated_site(scenario: Scenario, transfer: TransferSettings, run:
     finally:
         sup.close()
     sup.ended_by(out.server_summary)
-    return _summary(run, "emulated", scenario, core, task, sup, out.server_summary,
+    return site_summary(run, "emulated", scenario, core, task, sup, out.server_summary,
                     {"transfer": {"actuator": transfer.actuator, "pre_delay_s": transfer.pre_delay_s,
                                   "post_delay_s": transfer.post_delay_s},
                      "emulator": out.emulator_summary, "sensor": out.sensor_summary})
@@ -207,7 +210,7 @@ async def run_rsi_site(scenario: Scenario, cfg: ServeConfig, eth, robot: str, rs
             runner.close()
         await sensor.stop()
     sup.ended_by(server_summary)
-    return _summary(run, "rsi", scenario, core, task, sup, server_summary, {"sensor": sensor.summary()})
+    return site_summary(run, "rsi", scenario, core, task, sup, server_summary, {"sensor": sensor.summary()})
 
 
-__all__ = ["SiteRun", "SiteSupervisor", "run_emulated_site", "run_rsi_site"]
+__all__ = ["SiteRun", "SiteSupervisor", "run_emulated_site", "run_rsi_site", "site_summary"]

@@ -195,12 +195,12 @@ def test_a_stale_force_is_never_part_of_a_mean():
 
 
 class DeadSensor:
-    """A force source whose samples stopped at t = 0 (what an FTSensor gives once its sensor is gone)."""
+    """A force source whose samples stopped at ``t`` (what an FTSensor gives once its sensor is gone)."""
 
-    def __init__(self):
+    def __init__(self, t: float = 0.0):
         from ftsensor import Sample, SampleFlag
 
-        self.sample = Sample(0.0, 1e-4, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0,) * 6, 0, SampleFlag.OK)
+        self.sample = Sample(t, 1e-4, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0,) * 6, 0, SampleFlag.OK)
 
     def valid_sample_at(self, t):
         return self.sample
@@ -230,6 +230,28 @@ def test_a_dead_sensor_faults_the_site_only_while_a_reading_depends_on_it():
     assert "force sensor: no valid force" in task.fault and core.phase == "held"
 
 
+def test_a_slow_hold_waits_out_a_sensor_gap_that_real_time_steps_cannot():
+    """A busy host can keep the sensor's thread from answering for a few hundred ms: a slow hold
+    waits for fresh samples up to site.slow.sensor_dead_s (1 s); real-time steps fault at the
+    channel's fault_after_s (50 ms)."""
+    from rthshil.protocol.codec import RobMessage
+    from rthshil.rsi.settings import ForceChannel
+    from rthshil.rsi.site import SiteTask
+
+    msg = RobMessage(1, None, {"RIst": (0.0, 0.0, 900.0, 0.0, 0.0, 0.0)})
+    z = np.zeros(2)
+    for mode, age, faults in (("slow", 0.3, False), ("slow", 1.2, True), ("realtime", 0.3, True)):
+        core = SiteCore(SiteSettings(settle_s=0.1, stiffness_n_per_m=(2e4,)), mode, CYCLE, STEP)
+        core.phase, core.f_home = "ready", np.zeros(1)
+        task = SiteTask(core, DeadSensor(t=10.0), ForceChannel())
+        assert core.submit(np.array([0.0, 0.001]), z, z, 0.0, 10.0) is None
+        assert core.measuring
+        task.on_cycle(msg, 0.004, 1, 10.0 + age)
+        assert (task.fault is not None) == faults, (mode, age, task.fault)
+        assert task.summary()["max_force_age_ms"] == pytest.approx(age * 1e3)
+        assert core.phase == ("held" if faults else "ready")
+
+
 def test_the_projects_compensators_can_lead_the_motion_instead():
     """compensator = "extrapolation": the project's polynomial extrapolation of the target, 10 ms
     ahead; on a ramp it leads by exactly that."""
@@ -243,3 +265,27 @@ def test_the_projects_compensators_can_lead_the_motion_instead():
             c = pc.cycle(t, np.zeros(1))[0]
     assert c == pytest.approx(v * (0.399 + 0.010), rel=1e-6)
     assert pc.summary()["compensators"][0]["kind"] == "extrapolation"
+
+
+def test_the_summary_names_the_first_cause_of_a_fault_not_what_followed_from_it():
+    """The sensor dies while a hold is read: the server stops the robot, the lab stops, the
+    supervisor sees the run end before the client's DIE. ``fault`` is the sensor."""
+    from rthshil.model.scenario import load_scenario
+    from rthshil.protocol.codec import RobMessage
+    from rthshil.rsi.settings import ForceChannel
+    from rthshil.rsi.site import SiteTask
+    from rthshil.site.run import SiteRun, SiteSupervisor, site_summary
+
+    core = SiteCore(SiteSettings(settle_s=0.1, stiffness_n_per_m=(2e4,)), "slow", CYCLE, STEP)
+    core.phase, core.f_home = "ready", np.zeros(1)
+    task = SiteTask(core, DeadSensor(t=10.0), ForceChannel())
+    run = SiteRun("generic-client", "tcp", "127.0.0.1", 0, "127.0.0.1", "slow", 60.0)
+    sup = SiteSupervisor(run, core, task, announce=lambda text: None)
+    z = np.zeros(2)
+    assert core.submit(np.array([0.0, 0.001]), z, z, 0.0, 10.0) is None
+    task.on_cycle(RobMessage(1, None, {"RIst": (0.0, 0.0, 900.0, 0.0, 0.0, 0.0)}), 0.004, 1, 12.0)
+    sup.ended_by({"ended": "stop condition"})
+    out = site_summary(run, "emulated", load_scenario("kist-table1"), core, task, sup,
+                       {"ended": "stop condition", "fault": task.fault}, {})
+    assert out["fault"] == "force sensor: no valid force for 2000 ms" and out["ended"] == "fault"
+    assert out["faults"] == [out["fault"], "the run ended before the client's DIE: stop condition"]

@@ -51,6 +51,13 @@ class Site:
                 self._seen.set()
         self._seen.set()
 
+    def fault_text(self) -> str:
+        """What the site's JSON says went wrong, or the end of what it printed."""
+        try:
+            return str(json.loads(self.json.read_text())["faults"])
+        except (OSError, ValueError, KeyError):
+            return "".join(self.lines)[-2000:]
+
     def finish(self, timeout_s: float = 120.0) -> tuple[int, dict]:
         """The exit code and the JSON summary."""
         code = self.proc.wait(timeout_s)
@@ -60,11 +67,32 @@ class Site:
         return code, json.loads(self.json.read_text())
 
 
-def frame(tmp: Path, storey1: str, *args: str, timeout_s: float = 150.0) -> dict:
-    """The example frame (docs/examples/site_frame.py) run to its end; its floors' displacements."""
+def frame(tmp: Path, storey1: str, *args: str, timeout_s: float = 150.0, site: Site | None = None,
+          client_grace_s: float = 10.0) -> dict:
+    """The example frame (docs/examples/site_frame.py) run to its end; its floors' displacements.
+
+    With the ``site`` it is the client of: once that site has exited, the frame has
+    ``client_grace_s`` to end, then it is stopped and the site's own fault is the failure
+    (OpenSees' genericClient does not notice a closed connection and waits for ever)."""
     out = tmp / f"frame-{storey1}-{time.monotonic_ns()}.json"
-    subprocess.run([sys.executable, str(FRAME), "--storey1", storey1, "--out", str(out), *args], check=True,
-                   timeout=timeout_s, capture_output=True)
+    log = out.with_suffix(".log")
+    with log.open("w") as fh:  # a file, not a pipe: nobody reads a pipe while the frame runs
+        proc = subprocess.Popen([sys.executable, str(FRAME), "--storey1", storey1, "--out", str(out), *args],
+                                stdout=fh, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + timeout_s
+    site_gone: float | None = None
+    while proc.poll() is None:
+        now = time.monotonic()
+        if site is not None and site_gone is None and site.proc.poll() is not None:
+            site_gone = now
+        if now > deadline or (site_gone is not None and now - site_gone > client_grace_s):
+            proc.kill()
+            proc.wait()
+            why = (f"the site exited ({site.proc.returncode}) and the frame did not end: {site.fault_text()}"
+                   if site_gone is not None and site is not None else f"the frame did not end in {timeout_s:g} s")
+            raise AssertionError(why)
+        time.sleep(0.1)
+    assert proc.returncode == 0, f"the frame exited {proc.returncode}: {log.read_text()[-2000:]}"
     return json.loads(out.read_text())
 
 
