@@ -135,7 +135,7 @@ def _stderr(text: str) -> None:
 
 
 def site_summary(run: SiteRun, lab: str, scenario: Scenario, core: SiteCore, task: SiteTask, sup: SiteSupervisor,
-             server_summary: dict, extra: dict) -> dict:
+                 server_summary: dict, extra: dict) -> dict:
     """The run's JSON: ``fault`` is its first cause, ``faults`` all of them in order."""
     # the core's fault is the first reason the robot was held (each of the others holds it through
     # the core); what followed from it (the robot stopped, the client's session cut) comes after
@@ -173,9 +173,9 @@ async def run_emulated_site(scenario: Scenario, transfer: TransferSettings, run:
         sup.close()
     sup.ended_by(out.server_summary)
     return site_summary(run, "emulated", scenario, core, task, sup, out.server_summary,
-                    {"transfer": {"actuator": transfer.actuator, "pre_delay_s": transfer.pre_delay_s,
-                                  "post_delay_s": transfer.post_delay_s},
-                     "emulator": out.emulator_summary, "sensor": out.sensor_summary})
+                        {"transfer": {"actuator": transfer.actuator, "pre_delay_s": transfer.pre_delay_s,
+                                      "post_delay_s": transfer.post_delay_s},
+                         "emulator": out.emulator_summary, "sensor": out.sensor_summary})
 
 
 async def run_rsi_site(scenario: Scenario, cfg: ServeConfig, eth, robot: str, rsi_host: str, rsi_port: int,
