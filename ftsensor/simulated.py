@@ -7,7 +7,7 @@ sampled; it becomes gauge counts through the inverse of a realistic, non-diagona
 calibration matrix, plus per-gauge offset and noise, rounded to 16 bits and saturated at the
 ends. Timing: each reply leaves after the configured turnaround time plus the bit time of the
 request and reply frames at the configured bitrate (python-can's virtual bus itself has no
-bit timing). Faults can be injected: dropped replies, late replies, status error bits, a stuck
+bit timing); each reply frame is stamped with that instant. Faults can be injected: dropped replies, late replies, status error bits, a stuck
 gauge.
 
 Defaults model a 330 N / 30 N m sensor (the paper used a SCHUNK FTS 330/30) at 1 Mbit/s.
@@ -151,7 +151,7 @@ class SimulatedSensor:
             base, op = p.split_id(msg.arbitration_id)
             if base != self.base_id:
                 continue
-            t_rx = time.perf_counter()
+            t_rx, wall_rx = time.perf_counter(), time.time()
             reply_base = self.base_id  # an echo of 'set base ID' still leaves on the old ID
             try:
                 replies = self._answer(op, bytes(msg.data))
@@ -163,10 +163,15 @@ class SimulatedSensor:
             bits = sum(p.frame_bits(len(d)) for _, d in replies)
             late = self.faults.late_s if (op == Op.GAUGES and self.faults.late_every
                                           and self.gauge_replies % self.faults.late_every == 0) else 0.0
-            self._sleep_until(t_rx + self.turnaround + bits / self.bitrate + late)
+            leaves = self.turnaround + bits / self.bitrate + late
+            self._sleep_until(t_rx + leaves)
+            # stamped with the instant the device puts them on the bus (wall clock, as python-can
+            # stamps), not when this thread got to send them: a busy host that delays the thread
+            # delays the frames, never the device. A virtual bus keeps the stamp when created with
+            # preserve_timestamps=True (the emulated lab's is); a real bus stamps on receipt
             for rop, data in replies:
-                self.bus.send(can.Message(arbitration_id=p.can_id(reply_base, rop), data=data,
-                                          is_extended_id=False))
+                self.bus.send(can.Message(timestamp=wall_rx + leaves, arbitration_id=p.can_id(reply_base, rop),
+                                          data=data, is_extended_id=False))
 
     @staticmethod
     def _sleep_until(deadline: float) -> None:

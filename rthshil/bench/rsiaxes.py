@@ -68,7 +68,7 @@ def serve_main(argv: list[str]) -> int:
     scenario, port, seconds, out, record = argv[0], int(argv[1]), float(argv[2]), argv[3], argv[4]
     priority = int(argv[5]) if len(argv) > 5 else None
     channel = f"rthshil-bench-axes-{port}"
-    dev = can.Bus(interface="virtual", channel=channel)
+    dev = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)  # the simulator's stamps
     sim = SimulatedSensor(dev)
     sim.start()
     eth = load_ethernet_config(default_config_path("cartesian"))

@@ -66,7 +66,9 @@ class EmulatedLab:
         self.eth = load_ethernet_config(default_config_path(space))
         channel = f"rthshil-emulated-lab-{next(_channels)}"
         self._bus = can.Bus(interface="virtual", channel=channel)
-        self._dev_bus = can.Bus(interface="virtual", channel=channel)
+        # the device's side keeps the simulated sensor's stamps (when each reply was on the bus): the
+        # driver tells a late reply from the next one by them, however late the host lets it through
+        self._dev_bus = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
         self.sensor = FTSensor(self._bus, reply_timeout_s=SIMULATED_REPLY_TIMEOUT_S)
 
     async def run(self, task: Task, cell_scenario: Scenario,

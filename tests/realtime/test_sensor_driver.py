@@ -11,12 +11,44 @@ import pytest
 from ftsensor import Faults, FTSensor, SampleFlag, SimulatedSensor
 from ftsensor import protocol as p
 from ftsensor.cli import main as ftsensor_main
+from ftsensor.driver import LATE_WAIT_S
 
 WRENCH = (12.5, -30.0, 150.0, 2.5, -1.25, 0.75)
 
 
 def _bus_pair(name):
-    return can.Bus(interface="virtual", channel=name), can.Bus(interface="virtual", channel=name)
+    """(the driver's bus, the device's): the device's keeps the simulator's stamps, as the emulated
+    lab's does."""
+    return (can.Bus(interface="virtual", channel=name),
+            can.Bus(interface="virtual", channel=name, preserve_timestamps=True))
+
+
+def test_a_reply_the_host_holds_back_keeps_the_instant_the_device_sent_it():
+    """The simulator's thread is held 20 ms between the request and its reply (here inside the
+    wrench callback; on a busy host, by the scheduler): the frames are stamped when the device put
+    them on the bus, which is what the driver tells a late reply from the next one by."""
+    import time
+
+    client, dev_bus = _bus_pair("held-back")
+
+    def slow_wrench():
+        time.sleep(0.02)
+        return WRENCH
+
+    sim = SimulatedSensor(dev_bus, 0x21, wrench=slow_wrench, noise_counts=0.0)
+    sim.start()
+    try:
+        t_ask = time.time()
+        client.send(can.Message(arbitration_id=(0x21 << 4) | 0x0, data=b"", is_extended_id=False))
+        frames = [client.recv(timeout=1.0), client.recv(timeout=1.0)]
+        t_got = time.time()
+        assert all(m is not None for m in frames)
+        for m in frames:
+            assert t_ask <= m.timestamp and t_got - m.timestamp >= 0.019, (t_ask, m.timestamp, t_got)
+    finally:
+        sim.stop()
+        client.shutdown()
+        dev_bus.shutdown()
 
 
 def test_an_independent_client_reads_the_simulated_sensor():
@@ -79,7 +111,7 @@ async def test_driver_reads_identity_tares_and_recovers_the_wrench():
         ident = sensor.identity
         assert ident.serial == "FT33030S" and ident.counts_per_force == 1_000_000
         assert np.allclose(np.array(ident.matrix), sim.matrix, rtol=1e-6)
-        raw = await sensor.poll()
+        raw = await _answered(sensor)
         assert np.max(np.abs(raw.wrench)) > 0.5  # the gauge offsets before tare
         await sensor.tare(50)
         assert sensor.bias == pytest.approx(sim.offset, abs=1.0)
@@ -96,6 +128,17 @@ async def test_driver_reads_identity_tares_and_recovers_the_wrench():
         return s
 
     await _with_sensor("identity", {"wrench": lambda: load["w"], "noise_counts": 0.0}, body)
+
+
+async def _answered(sensor, tries: int = 50):
+    """The first poll the simulator answered in time: on a busy host its thread may miss a poll's
+    2 ms (a timeout sample, which the tests of timeouts count); what these tests look at is the
+    reply."""
+    for _ in range(tries):
+        s = await sensor.poll()
+        if not s.flags & SampleFlag.TIMEOUT:
+            return s
+    raise AssertionError(f"{tries} polls in a row timed out")
 
 
 async def _until_polled(sensor, polls: int, limit_s: float = 60.0) -> None:
@@ -124,13 +167,13 @@ async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
     faults = Faults()
 
     async def body(sensor, sim):
-        assert (await sensor.poll()).valid
+        assert (await _answered(sensor)).valid
         faults.status_word = 1 << 4  # supply voltage high
-        s = await sensor.poll()
+        s = await _answered(sensor)
         assert s.flags & SampleFlag.STATUS_ERROR and p.decode_status(s.status)[-1] == "any_error"
         faults.status_word = 0
         sim.wrench = lambda: (5000.0, 0, 0, 0, 0, 0)  # far beyond the 330 N range
-        s = await sensor.poll()
+        s = await _answered(sensor)
         assert s.flags & SampleFlag.SATURATED and np.isnan(s.wrench[0])
         sim.wrench = lambda: (0.0,) * 6
         faults.stuck_gauge = 2
@@ -186,7 +229,7 @@ def test_probe_with_a_simulated_sensor_reports_its_figures(tmp_path):
 
 async def test_valid_sample_at_skips_invalid_samples():
     async def body(sensor, sim):
-        good = await sensor.poll()
+        good = await _answered(sensor)
         sim.faults.drop_every = 1  # every reply dropped from now on
         bad = await sensor.poll()
         assert not bad.valid and sensor.sample_at(bad.t + 1e-6) is bad
@@ -213,8 +256,14 @@ async def test_a_reply_that_comes_after_its_poll_timed_out_is_discarded_not_take
         injected["sim"] = sim
         return sensor
 
+    # 4 ms late: past the poll's 2 ms timeout, and 3 ms inside the driver's wait for a late reply
+    # (the timeout and LATE_WAIT_S, 7 ms after the request). A reply later than that wait is one the
+    # protocol cannot tell from the next (no sequence numbers); a busy host delays the simulator's
+    # replies further, so the margin is what keeps this test about the driver, not the host
+    late_s = 0.004
+    assert 2e-3 < late_s and late_s + 3e-3 <= 2e-3 + LATE_WAIT_S
     sensor = await _with_sensor("late", {"wrench": lambda: (0.0, 0.0, 20.0 + rate * (time.monotonic() - t0), 0, 0, 0),
-                                         "noise_counts": 0.0, "faults": Faults(late_every=25, late_s=0.006)}, body)
+                                         "noise_counts": 0.0, "faults": Faults(late_every=25, late_s=late_s)}, body)
     c = sensor.counters
     injected["late"] = injected["sim"].gauge_replies // 25  # the sensor and the simulator have stopped
     # each reply the simulator sent late was seen late and discarded (a loaded machine makes more
