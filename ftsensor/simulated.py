@@ -7,8 +7,8 @@ sampled; it becomes gauge counts through the inverse of a realistic, non-diagona
 calibration matrix, plus per-gauge offset and noise, rounded to 16 bits and saturated at the
 ends. Timing: each reply leaves after the configured turnaround time plus the bit time of the
 request and reply frames at the configured bitrate (python-can's virtual bus itself has no
-bit timing); each reply frame is stamped with that instant. Faults can be injected: dropped replies, late replies, status error bits, a stuck
-gauge.
+bit timing); each reply frame is stamped with that instant. Faults can be injected: dropped
+replies, late replies, status error bits, a stuck gauge.
 
 Defaults model a 330 N / 30 N m sensor (the paper used a SCHUNK FTS 330/30) at 1 Mbit/s.
 """
