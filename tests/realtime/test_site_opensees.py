@@ -61,8 +61,8 @@ def test_real_time_mode_at_1_ms_steps_is_within_5_percent_rms(tmp_path):
     The 5 % holds where the host kept the analysis near real time: its clock waited for the client
     less than the record's 3 s (0.5-1.7 s on the 2-core machine idle or beside one busy process,
     RMS 0.7-1.7 %). Without the lead the error is 22 %. A host so busy that the clock waited
-    longer ran no real-time test: what was measured is then the skip's reason (7-14 % RMS with the
-    clock waiting 4.6-5.5 s, beside two busy processes), never a pass."""
+    longer did not run the test at real time (7-14 % RMS with the clock waiting 4.6-5.5 s, beside
+    two busy processes): there the run is held to 18 %, still below what no compensation gives."""
     args = ["--dt", "0.001", "--duration", "3.0"]
     hybrid, code, summary = run_hybrid(tmp_path, SPRING + ["--mode", "realtime", "--actuator", "ideal",
                                                            "--set", "site.stiffness_n_per_m=[2e4]"], args)
@@ -71,11 +71,11 @@ def test_real_time_mode_at_1_ms_steps_is_within_5_percent_rms(tmp_path):
     assert site["steps"] == 3001 and summary["late_steps"] == site["late_steps"] >= 0
     assert site["clipped_steps"] == 0 or site["max_step_sent_mm"] <= 0.45 + 1e-9
     rms = {floor: e[1] for floor, e in errors(hybrid, frame(tmp_path, "elastic", *args)).items()}
-    if site["clock_waited_ms"] > 3000.0:
-        pytest.skip(f"the host did not keep real time (the clock waited {site['clock_waited_ms']:.0f} ms in 3 s; "
-                    f"median step interval {site['step_interval_us']['p50_us']:.0f} us): RMS {rms}")
+    kept = site["clock_waited_ms"] <= 3000.0
+    how = ("the host kept real time" if kept else f"the host did not keep real time (the clock waited "
+           f"{site['clock_waited_ms']:.0f} ms in 3 s; median step interval {site['step_interval_us']['p50_us']:.0f} us)")
     for floor, e in rms.items():
-        assert e <= 0.05, (floor, e, site)
+        assert e <= (0.05 if kept else 0.18), (floor, e, how, site)
 
 
 class DelayingProxy:
