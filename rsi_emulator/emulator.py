@@ -5,7 +5,9 @@ Every cycle (4 ms ``#IPO_FAST`` or 12 ms ``#IPO``), on absolute deadlines (no dr
 1. the reply that arrived for the datagram sent a cycle ago, if its IPOC matches, goes to the
    controller model (:class:`~rsi_emulator.controller.RsiController`); none is a late packet;
 2. the correction in force enters the cell (:class:`~rsi_emulator.cell.Cell`), which simulates
-   robot and specimen on up to the next cycle;
+   robot and specimen on up to the next cycle (what AIPos shows). Once the server has answered,
+   the cell simulates on as far as the corrections it has allow (the pre-processing delay past
+   the last one), so that the next cycle has less to do before its datagram leaves;
 3. the next ``<Rob>`` datagram, built from the SEND part of the same Ethernet config the
    server reads (RIst from the post-delayed flange pose, RSol, AIPos, Delay), leaves with
    IPOC advanced by ``ipoc_step``, from an ephemeral port.
@@ -157,6 +159,10 @@ class Emulator(asyncio.DatagramProtocol):
             return
         self.counters["replies"] += 1
         self._replies[ipoc] = values
+        # the server has answered: simulate on as far as the corrections in force allow (the
+        # module's step 2). When the states are worked out changes nothing in them, only how long
+        # the next datagram waits.
+        self.cell.advance_to(self.cell.horizon())
 
     def error_received(self, exc: Exception) -> None:
         pass  # ICMP port unreachable while the server is not up: the reply is simply late
