@@ -160,8 +160,8 @@ class Emulator(asyncio.DatagramProtocol):
         self.counters["replies"] += 1
         self._replies[ipoc] = values
         # the server has answered: simulate on as far as the corrections in force allow (the
-        # module's step 2). When the states are worked out changes nothing in them, only how long
-        # the next datagram waits.
+        # module's step 2). When the states are worked out changes nothing in them but rounding
+        # (the step at the horizon holds the newest correction), only how long the next datagram waits.
         self.cell.advance_to(self.cell.horizon())
 
     def error_received(self, exc: Exception) -> None:

@@ -127,3 +127,52 @@ def test_arm_robot_reports_its_pose_and_joints():
     for q_deg, offset_mm in ((q_start, (0.0, 0.0, 0.0)), (robot.joints_deg(), (1.0, 0.0, -2.0))):
         pin.framesForwardKinematics(model, data, np.radians(q_deg))
         assert data.oMf[fid].translation * 1e3 == pytest.approx(np.array(robot.start_mm[:3]) + offset_mm, abs=1e-3)
+
+
+def _cycle_by_hand(emu: Emulator, reply_advances: bool, cycles: int = 150) -> tuple[list[bytes], list[float]]:
+    """The emulator's cycle without sockets or clock: each cycle the correction answering the last
+    datagram enters the cell, the cell goes to the next cycle, the datagram is built; then the reply
+    comes (``reply_advances``: as the emulator takes it, or only stored, the cell left where it is)."""
+    from rthshil.protocol.codec import SenEncoder
+
+    enc = SenEncoder(ETH)
+    slots = enc.slots
+    period = emu.send_period_s
+    datagrams, forces = [], []
+    for k in range(1, cycles + 1):
+        t = k * period
+        z = -3.0 * np.sin(2 * np.pi * 2.0 * t)  # mm: the lower mass touches the ground
+        emu.cell.push_correction(t - period, (0.4 * z, -0.3 * z, z))
+        emu.cell.advance_to(t + period)
+        datagrams.append(emu.build(4 * k, t, (0.4 * z, -0.3 * z, z, 0.0, 0.0, 0.0)))
+        forces.append(emu.cell.force_at(t) if emu.cell.multi is None else emu.cell.axis_forces_at(t))
+        reply = enc.encode(4 * k, [0.0 if s != "DEF_EStr" else "x" for s in slots])
+        if reply_advances:
+            emu.datagram_received(reply, ("127.0.0.1", 49152))
+    return datagrams, forces
+
+
+@pytest.mark.parametrize("scenario", ["kist-table1", "kist-table1-3d"])
+def test_the_cell_simulated_on_at_the_reply_changes_no_datagram(scenario):
+    """Once the server has answered, the emulator simulates the cell on as far as the corrections
+    in force allow (so that the next cycle has less to do before its datagram). The datagrams
+    (RIst, AIPos: the arm's axes) and the specimen's forces are those of a cell advanced only
+    cycle by cycle: the datagrams byte for byte, the forces to rounding (the step at the horizon
+    holds the newest correction where the other interpolates a hair toward the next one: 3e-14
+    relative); and the reply did take the cell beyond the next cycle."""
+    from rthshil.model.multiscenario import load_any_scenario
+
+    sc = load_any_scenario(scenario)
+    runs = []
+    for reply_advances in (True, False):
+        emu = Emulator(ETH, EmulatorSettings(actuator="kr16", pre_delay_s=0.010, post_delay_s=0.016), sc,
+                       status_stream=None)
+        runs.append(_cycle_by_hand(emu, reply_advances))
+        if reply_advances:
+            period = emu.send_period_s
+            assert emu.cell.t == pytest.approx(emu.cell.horizon())
+            assert emu.cell.t > 151 * period + 1e-6  # ahead of the next cycle: the reply's work
+    (d_ahead, f_ahead), (d_cycle, f_cycle) = runs
+    assert d_ahead == d_cycle
+    assert np.asarray(f_ahead) == pytest.approx(np.asarray(f_cycle), rel=1e-9, abs=1e-9)
+    assert len(set(d_ahead)) == len(d_ahead)  # the datagrams did change from cycle to cycle
