@@ -128,6 +128,7 @@ class Emulator(asyncio.DatagramProtocol):
         self.transport: asyncio.DatagramTransport | None = None
         self._replies: dict[int, dict] = {}
         self._held_back: bytes | None = None
+        self._ahead_error: Exception | None = None  # the cell's error when it simulated on at a reply
         self.t_mono0 = time.monotonic()
         self.counters = {"sent": 0, "replies": 0, "matched": 0, "late": 0, "lost_out": 0, "lost_in": 0,
                          "duplicated": 0, "reordered": 0, "rejected_replies": 0, "type_mismatch": 0}
@@ -162,7 +163,11 @@ class Emulator(asyncio.DatagramProtocol):
         # the server has answered: simulate on as far as the corrections in force allow (the
         # module's step 2). When the states are worked out changes nothing in them but rounding
         # (the step at the horizon holds the newest correction), only how long the next datagram waits.
-        self.cell.advance_to(self.cell.horizon())
+        if self._ahead_error is None:
+            try:
+                self.cell.advance_to(self.cell.horizon())
+            except Exception as exc:  # the cell's own (an arm with no inverse kinematics there):
+                self._ahead_error = exc  # the cycle raises it, as when it simulates the step itself
 
     def error_received(self, exc: Exception) -> None:
         pass  # ICMP port unreachable while the server is not up: the reply is simply late
@@ -269,6 +274,8 @@ class Emulator(asyncio.DatagramProtocol):
                     next_stall += s.stall_every_s
                     time.sleep(s.stall_s)  # the whole controller process stalls, deadlines run on
                 # 2. the cell: this correction is in force from the datagram it answers
+                if self._ahead_error is not None:
+                    raise self._ahead_error
                 self.cell.push_correction(t - self.send_period_s, correction[:6])
                 self.cell.advance_to(t + self.send_period_s)
                 # 3. the next datagram

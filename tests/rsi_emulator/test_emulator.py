@@ -176,3 +176,38 @@ def test_the_cell_simulated_on_at_the_reply_changes_no_datagram(scenario):
     assert d_ahead == d_cycle
     assert np.asarray(f_ahead) == pytest.approx(np.asarray(f_cycle), rel=1e-9, abs=1e-9)
     assert len(set(d_ahead)) == len(d_ahead)  # the datagrams did change from cycle to cycle
+
+
+def test_a_cell_error_while_simulating_on_at_a_reply_ends_the_run_as_the_cycles_own():
+    """An error of the cell (an arm with no inverse kinematics for the pose) raised while it
+    simulates on at the server's reply is not lost in the transport's callback, nor is the run
+    continued on a cell left half-stepped: the next cycle raises it, as when the cycle itself
+    simulates the step."""
+    from rthshil.rsi.server import RsiServer
+    from rthshil.rsi.tasks import HoldTask
+    from rthshil.transfer.actuators import LimitViolation
+
+    async def main():
+        server = RsiServer(ETH, HoldTask(), "127.0.0.1", freeze_gc=False)
+        loop = asyncio.get_running_loop()
+        tr, _ = await loop.create_datagram_endpoint(lambda: server, local_addr=("127.0.0.1", 0))
+        port = tr.get_extra_info("sockname")[1]
+        emu = Emulator(ETH, EmulatorSettings(server=("127.0.0.1", port), duration_s=5.0, timeout=1000),
+                       load_scenario("kist-table1"), status_stream=None)
+        advance, calls = emu.cell.advance_to, []
+
+        def failing(t_end):  # the first simulating on at a reply (to the horizon) after 20 calls fails
+            calls.append(t_end)
+            if len(calls) > 20 and t_end == emu.cell.horizon():
+                raise LimitViolation("no inverse kinematics for this offset (injected)")
+            advance(t_end)
+
+        emu.cell.advance_to = failing
+        try:
+            await emu.run()
+        finally:
+            tr.close()
+        return emu, calls
+
+    with pytest.raises(LimitViolation, match="injected"):
+        asyncio.run(main())
