@@ -60,9 +60,12 @@ def test_real_time_mode_at_1_ms_steps_is_within_5_percent_rms(tmp_path):
 
     The 5 % holds where the host kept the analysis near real time: its clock waited for the client
     less than the record's 3 s (0.5-1.7 s on the 2-core machine idle or beside one busy process,
-    RMS 0.7-1.7 %). Without the lead the error is 22 %. A host so busy that the clock waited
-    longer did not run the test at real time (7-14 % RMS with the clock waiting 4.6-5.5 s, beside
-    two busy processes): there the run is held to 18 %, still below what no compensation gives."""
+    RMS 0.7-1.7 %) and its steps came at most 5 ms apart at p99 (2.8-3.6 ms idle). Without the lead
+    the error is 22 %. A host so busy that the clock waited longer did not run the test at real
+    time (7-14 % RMS with the clock waiting 4.6-5.5 s, beside two busy processes), nor did one
+    whose steps came irregularly (beside a multi-axis loopback: p99 4.6-6.6 ms, RMS 1.4-5.9 %, the
+    clock waiting only 1.7-2.6 s): there the run is held to 18 %, still below what no compensation
+    gives."""
     args = ["--dt", "0.001", "--duration", "3.0"]
     hybrid, code, summary = run_hybrid(tmp_path, SPRING + ["--mode", "realtime", "--actuator", "ideal",
                                                            "--set", "site.stiffness_n_per_m=[2e4]"], args)
@@ -71,9 +74,11 @@ def test_real_time_mode_at_1_ms_steps_is_within_5_percent_rms(tmp_path):
     assert site["steps"] == 3001 and summary["late_steps"] == site["late_steps"] >= 0
     assert site["clipped_steps"] == 0 or site["max_step_sent_mm"] <= 0.45 + 1e-9
     rms = {floor: e[1] for floor, e in errors(hybrid, frame(tmp_path, "elastic", *args)).items()}
-    kept = site["clock_waited_ms"] <= 3000.0
+    interval = site["step_interval_us"]
+    kept = site["clock_waited_ms"] <= 3000.0 and interval["p99_us"] <= 5000.0
     how = ("the host kept real time" if kept else f"the host did not keep real time (the clock waited "
-           f"{site['clock_waited_ms']:.0f} ms in 3 s; median step interval {site['step_interval_us']['p50_us']:.0f} us)")
+           f"{site['clock_waited_ms']:.0f} ms in 3 s; step interval p50 {interval['p50_us']:.0f} us, "
+           f"p99 {interval['p99_us']:.0f} us)")
     for floor, e in rms.items():
         assert e <= (0.05 if kept else 0.18), (floor, e, how, site)
 
