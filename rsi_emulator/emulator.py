@@ -5,12 +5,15 @@ Every cycle (4 ms ``#IPO_FAST`` or 12 ms ``#IPO``), on absolute deadlines (no dr
 1. the reply that arrived for the datagram sent a cycle ago, if its IPOC matches, goes to the
    controller model (:class:`~rsi_emulator.controller.RsiController`); none is a late packet;
 2. the correction in force enters the cell (:class:`~rsi_emulator.cell.Cell`), which simulates
-   robot and specimen on up to the next cycle (what AIPos shows). Once the server has answered,
-   the cell simulates on as far as the corrections it has allow (the pre-processing delay past
-   the last one), so that the next cycle has less to do before its datagram leaves;
+   robot and specimen on up to the next cycle (what AIPos shows);
 3. the next ``<Rob>`` datagram, built from the SEND part of the same Ethernet config the
    server reads (RIst from the post-delayed flange pose, RSol, AIPos, Delay), leaves with
    IPOC advanced by ``ipoc_step``, from an ephemeral port.
+
+Steps 1 and 2 are done when the reply comes, if it comes in time (:meth:`Emulator.take_reply`):
+what the cycle then does with it is settled, and the cycle's datagram leaves at its deadline
+with no simulation before it, as a KR C4's leaves on its tick. A reply that has not come by the
+deadline is a late packet there, and the cycle does steps 1 and 2 itself.
 
 Transport imperfections, each a setting: datagram loss (each direction), duplication,
 reordering (a datagram held back and sent after the next), and send jitter (each datagram
@@ -128,7 +131,9 @@ class Emulator(asyncio.DatagramProtocol):
         self.transport: asyncio.DatagramTransport | None = None
         self._replies: dict[int, dict] = {}
         self._held_back: bytes | None = None
-        self._ahead_error: Exception | None = None  # the cell's error when it simulated on at a reply
+        self._ahead_error: Exception | None = None  # an error of the cycle's work done at its reply
+        self._awaited: tuple[int, float] | None = None  # the datagram the next cycle wants answered: IPOC, its time
+        self._decided: tuple[float, ...] | None = None  # the correction its reply put in force, when it came
         self.t_mono0 = time.monotonic()
         self.counters = {"sent": 0, "replies": 0, "matched": 0, "late": 0, "lost_out": 0, "lost_in": 0,
                          "duplicated": 0, "reordered": 0, "rejected_replies": 0, "type_mismatch": 0}
@@ -159,15 +164,34 @@ class Emulator(asyncio.DatagramProtocol):
             self.counters["type_mismatch"] += 1  # the controller ignores a reply of the wrong Type
             return
         self.counters["replies"] += 1
-        self._replies[ipoc] = values
-        # the server has answered: simulate on as far as the corrections in force allow (the
-        # module's step 2). When the states are worked out changes nothing in them but rounding
-        # (the step at the horizon holds the newest correction), only how long the next datagram waits.
-        if self._ahead_error is None:
-            try:
-                self.cell.advance_to(self.cell.horizon())
-            except Exception as exc:  # the cell's own (an arm with no inverse kinematics there):
-                self._ahead_error = exc  # the cycle raises it, as when it simulates the step itself
+        awaited = self._awaited
+        if awaited is not None and ipoc == awaited[0]:
+            self._awaited = None
+            self.take_reply(values, awaited[1])
+        else:  # another datagram's (late, duplicated, reordered): the cycle sorts them out
+            self._replies[ipoc] = values
+
+    def take_reply(self, reply: dict, t_cycle: float) -> tuple[float, ...] | None:
+        """The steps 1 and 2 (the module's) of the cycle at ``t_cycle`` (s) with its reply, done
+        when the reply comes; returns the correction it puts in force. The cell is simulated up to
+        the cycle after, the states those the cycle itself would work out, in the same order. An
+        error (the controller stopping RSI, an arm with no inverse kinematics for the pose) is
+        raised by that cycle, as if it had done the work (None here)."""
+        if self._ahead_error is not None:
+            return None
+        try:
+            correction = self._decided = self.controller.end_cycle(reply)
+            self._simulate(t_cycle, correction)
+        except Exception as exc:
+            self._ahead_error = exc
+            return None
+        return correction
+
+    def _simulate(self, t: float, correction: tuple[float, ...]) -> None:
+        """Step 2 of the cycle at ``t`` (s): the correction in force from the datagram it answers,
+        the cell simulated up to the next cycle."""
+        self.cell.push_correction(t - self.send_period_s, correction[:6])
+        self.cell.advance_to(t + self.send_period_s)
 
     def error_received(self, exc: Exception) -> None:
         pass  # ICMP port unreachable while the server is not up: the reply is simply late
@@ -240,6 +264,7 @@ class Emulator(asyncio.DatagramProtocol):
         next_stall = s.stall_every_s
         try:
             self._send(self.build(ipoc, 0.0, correction))
+            self._awaited = (ipoc, self.send_period_s)
             self._sent_at(time.monotonic())
             while True:
                 k += 1
@@ -256,16 +281,20 @@ class Emulator(asyncio.DatagramProtocol):
                     # caught up without yielding kept the server in its process from answering
                     # (every datagram of the burst late) and stalled it for the whole burst
                     await asyncio.sleep(delay if delay > 0 else 0)
-                # 1. the reply to the datagram of the previous cycle
+                # 1. the reply to the datagram of the previous cycle (taken when it came, or now)
+                if self._ahead_error is not None:
+                    raise self._ahead_error
+                decided, self._decided, self._awaited = self._decided, None, None
                 reply = self._replies.pop(ipoc, None)
                 if self._replies:
                     self._replies = {i: r for i, r in self._replies.items() if i > ipoc}
-                if reply is None:
-                    self.counters["late"] += 1
-                else:
-                    self.counters["matched"] += 1
                 prev = correction
-                correction = self.controller.end_cycle(reply)
+                if decided is not None:
+                    self.counters["matched"] += 1
+                    correction = decided
+                else:
+                    self.counters["late" if reply is None else "matched"] += 1
+                    correction = self.controller.end_cycle(reply)
                 n = 6 if self.space == "axis" else 3  # deg per joint, or mm
                 step = max(abs(correction[i] - prev[i]) for i in range(n))
                 if step > self.max_applied_step_mm:
@@ -274,13 +303,12 @@ class Emulator(asyncio.DatagramProtocol):
                     next_stall += s.stall_every_s
                     time.sleep(s.stall_s)  # the whole controller process stalls, deadlines run on
                 # 2. the cell: this correction is in force from the datagram it answers
-                if self._ahead_error is not None:
-                    raise self._ahead_error
-                self.cell.push_correction(t - self.send_period_s, correction[:6])
-                self.cell.advance_to(t + self.send_period_s)
-                # 3. the next datagram
+                if decided is None:
+                    self._simulate(t, correction)
+                # 3. the next datagram; its reply, when it comes in time, is taken for cycle k + 1
                 ipoc += self.ipoc_step
                 data = self.build(ipoc, t, correction)
+                self._awaited = (ipoc, (k + 1) * self.send_period_s)
                 if s.jitter_s > 0:
                     loop.call_later(self.rng.uniform(0.0, s.jitter_s), self._send, data)
                 else:

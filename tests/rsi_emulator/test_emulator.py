@@ -129,60 +129,64 @@ def test_arm_robot_reports_its_pose_and_joints():
         assert data.oMf[fid].translation * 1e3 == pytest.approx(np.array(robot.start_mm[:3]) + offset_mm, abs=1e-3)
 
 
-def _cycle_by_hand(emu: Emulator, reply_advances: bool, cycles: int = 150) -> tuple[list[bytes], list[float]]:
-    """The emulator's cycle without sockets or clock: each cycle the correction answering the last
-    datagram enters the cell, the cell goes to the next cycle, the datagram is built; then the reply
-    comes (``reply_advances``: as the emulator takes it, or only stored, the cell left where it is)."""
+def _cycle_by_hand(emu: Emulator, at_reply: bool, cycles: int = 150) -> tuple[list[bytes], list[float]]:
+    """The emulator's cycle without sockets or clock. Each cycle takes the reply to the last
+    datagram (``at_reply``: as the emulator does when the reply comes in time,
+    :meth:`Emulator.take_reply`; else the cycle's steps written out here: the controller, the
+    correction entering the cell, the cell simulated to the next cycle), then builds its datagram."""
     from rthshil.protocol.codec import SenEncoder
 
     enc = SenEncoder(ETH)
-    slots = enc.slots
     period = emu.send_period_s
     datagrams, forces = [], []
+    correction = (0.0,) * 6
+    reply = None
     for k in range(1, cycles + 1):
         t = k * period
-        z = -3.0 * np.sin(2 * np.pi * 2.0 * t)  # mm: the lower mass touches the ground
-        emu.cell.push_correction(t - period, (0.4 * z, -0.3 * z, z))
-        emu.cell.advance_to(t + period)
-        datagrams.append(emu.build(4 * k, t, (0.4 * z, -0.3 * z, z, 0.0, 0.0, 0.0)))
+        if not at_reply or k == 1:  # the reference: the module's steps 1 and 2 at the cycle (and no reply yet)
+            correction = emu.controller.end_cycle(reply)
+            emu.cell.push_correction(t - period, correction[:6])
+            emu.cell.advance_to(t + period)
+        datagrams.append(emu.build(4 * k, t, correction))
         forces.append(emu.cell.force_at(t) if emu.cell.multi is None else emu.cell.axis_forces_at(t))
-        reply = enc.encode(4 * k, [0.0 if s != "DEF_EStr" else "x" for s in slots])
-        if reply_advances:
-            emu.datagram_received(reply, ("127.0.0.1", 49152))
+        z = -3.0 * np.sin(2 * np.pi * 2.0 * t)  # mm: the lower mass touches the ground
+        values = {"DEF_EStr": "x", "RKorr.X": 0.4 * z, "RKorr.Y": -0.3 * z, "RKorr.Z": z, "Stop": 0}
+        ipoc, _, reply = emu.decoder.decode(enc.encode(4 * k, [values.get(n, 0.0) for n in enc.slots]))
+        if at_reply:
+            correction = emu.take_reply(reply, (k + 1) * period)
     return datagrams, forces
 
 
 @pytest.mark.parametrize("scenario", ["kist-table1", "kist-table1-3d"])
-def test_the_cell_simulated_on_at_the_reply_changes_no_datagram(scenario):
-    """Once the server has answered, the emulator simulates the cell on as far as the corrections
-    in force allow (so that the next cycle has less to do before its datagram). The datagrams
-    (RIst, AIPos: the arm's axes) and the specimen's forces are those of a cell advanced only
-    cycle by cycle: the datagrams byte for byte, the forces to rounding (the step at the horizon
-    holds the newest correction where the other interpolates a hair toward the next one: 3e-14
-    relative); and the reply did take the cell beyond the next cycle."""
+def test_the_cycle_done_at_its_reply_changes_no_datagram_and_no_force(scenario):
+    """When the reply comes in time, the emulator does the next cycle's work with it at once (the
+    correction in force, the cell simulated to the cycle after), so that the cycle's datagram
+    leaves at its deadline with no simulation before it. The datagrams (RIst, AIPos: the arm's
+    axes) and the specimen's forces are those of the cycle doing that work itself, bit for bit;
+    and the reply did take the cell to the next cycle."""
     from rthshil.model.multiscenario import load_any_scenario
 
     sc = load_any_scenario(scenario)
     runs = []
-    for reply_advances in (True, False):
+    for at_reply in (True, False):
         emu = Emulator(ETH, EmulatorSettings(actuator="kr16", pre_delay_s=0.010, post_delay_s=0.016), sc,
                        status_stream=None)
-        runs.append(_cycle_by_hand(emu, reply_advances))
-        if reply_advances:
-            period = emu.send_period_s
-            assert emu.cell.t == pytest.approx(emu.cell.horizon())
-            assert emu.cell.t > 151 * period + 1e-6  # ahead of the next cycle: the reply's work
-    (d_ahead, f_ahead), (d_cycle, f_cycle) = runs
-    assert d_ahead == d_cycle
-    assert np.asarray(f_ahead) == pytest.approx(np.asarray(f_cycle), rel=1e-9, abs=1e-9)
-    assert len(set(d_ahead)) == len(d_ahead)  # the datagrams did change from cycle to cycle
+        runs.append(_cycle_by_hand(emu, at_reply))
+        if at_reply:
+            # the reply to datagram 150 did cycle 151's work: the cell simulated up to cycle 152
+            assert emu.cell.t == pytest.approx(152 * emu.send_period_s)
+    (d_reply, f_reply), (d_cycle, f_cycle) = runs
+    assert d_reply == d_cycle
+    assert np.array_equal(np.asarray(f_reply), np.asarray(f_cycle))
+    assert len(set(d_reply)) == len(d_reply)  # the datagrams did change from cycle to cycle
+    assert max(np.ptp(np.asarray(f_cycle), axis=0).ravel()) > 1.0  # and the specimen was pushed (N)
 
 
-def test_a_cell_error_while_simulating_on_at_a_reply_ends_the_run_as_the_cycles_own():
-    """An error of the cell (an arm with no inverse kinematics for the pose) raised while it
-    simulates on at the server's reply is not lost in the transport's callback, nor is the run
-    continued on a cell left half-stepped: the next cycle raises it, as when the cycle itself
-    simulates the step."""
+def test_a_cell_error_while_simulating_at_a_reply_ends_the_run_as_the_cycles_own():
+    """An error of the cell (an arm with no inverse kinematics for the pose) raised while the
+    emulator does a cycle's work at the server's reply is not lost in the transport's callback,
+    nor is the run continued on a cell left half-stepped: that cycle raises it, as when it does
+    the work itself."""
     from rthshil.rsi.server import RsiServer
     from rthshil.rsi.tasks import HoldTask
     from rthshil.transfer.actuators import LimitViolation
@@ -194,15 +198,22 @@ def test_a_cell_error_while_simulating_on_at_a_reply_ends_the_run_as_the_cycles_
         port = tr.get_extra_info("sockname")[1]
         emu = Emulator(ETH, EmulatorSettings(server=("127.0.0.1", port), duration_s=5.0, timeout=1000),
                        load_scenario("kist-table1"), status_stream=None)
-        advance, calls = emu.cell.advance_to, []
+        advance, received, calls, in_reply = emu.cell.advance_to, emu.datagram_received, [], []
 
-        def failing(t_end):  # the first simulating on at a reply (to the horizon) after 20 calls fails
+        def failing(t_end):  # the first simulating at a reply after 20 calls fails
             calls.append(t_end)
-            if len(calls) > 20 and t_end == emu.cell.horizon():
+            if len(calls) > 20 and in_reply:
                 raise LimitViolation("no inverse kinematics for this offset (injected)")
             advance(t_end)
 
-        emu.cell.advance_to = failing
+        def reply(data, addr):
+            in_reply.append(1)
+            try:
+                received(data, addr)
+            finally:
+                in_reply.pop()
+
+        emu.cell.advance_to, emu.datagram_received = failing, reply
         try:
             await emu.run()
         finally:
