@@ -144,10 +144,10 @@ class ServerRunner:
                 if server.last_arrival is not None:
                     server.freeze()  # again after a link loss thawed it
                 self._drain()
+                self._collect_young()
                 if now >= next_status:
                     next_status += self.status_every_s
                     seen = self._status(seen)
-                    self._collect_young()
                 if self._interrupt.is_set():
                     self.ended = "interrupted"
                     break
@@ -187,10 +187,12 @@ class ServerRunner:
 
     # -- housekeeping ----------------------------------------------------------------------------
     def _collect_young(self) -> None:
-        """Once a second, between datagrams: collect the youngest generation. The collector is
-        frozen for the run (no pause on the hot path), so reference cycles made since (asyncio's,
-        the sensor driver's) would otherwise pile up; a young-generation pass over one second's
-        objects takes well under a millisecond (``gc_young_max_us`` in the summary)."""
+        """Every housekeeping tick: collect the youngest generation. The collector is frozen for
+        the run (no pause on the hot path), so reference cycles made since (asyncio's, the sensor
+        driver's) would otherwise pile up. The pass costs about 0.4 us for each object made since
+        the last one and still alive (the sensor driver's samples, 1000 a second, most of them):
+        once a second it took 0.45 to 2.9 ms in a loopback, long enough to make a reply late; once
+        a tick it is a twentieth of that (``gc_young_max_us`` in the summary)."""
         if self.server.gc_frozen:
             t0 = time.perf_counter_ns()
             gc.collect(0)

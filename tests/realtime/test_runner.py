@@ -5,6 +5,7 @@ import gc
 import socket
 import threading
 import time
+import weakref
 
 import numpy as np
 import pytest
@@ -106,3 +107,33 @@ async def test_a_starved_host_is_counted_and_a_silent_robot_still_trips_the_watc
     assert summary["starved_ticks"] >= 1  # the late tick did not judge the robot
     # the next tick, on time, sees the robot really silent: the watchdog trips, once
     assert summary["watchdog_trips"] == 1
+
+
+class _Cycle:
+    def __init__(self):
+        self.me = self  # a reference cycle: only the collector frees it
+
+
+async def test_cycles_made_while_serving_are_collected_at_the_next_tick_not_once_a_status():
+    # the young generation is collected every housekeeping tick (50 ms), so each pass is short;
+    # here the status comes once a minute, so a pass tied to it would free nothing during the run
+    runner = ServerRunner(RsiServer(ETH, HoldTask(), "127.0.0.1"), status_log=False, status_every_s=60.0)
+    port = await runner.start()
+    stop = threading.Event()
+    robot = asyncio.create_task(asyncio.to_thread(_robot, port, 300, stop))
+    freed: list[int] = []
+    made: list[int] = []
+    freed_while_serving = []
+
+    def each_tick():
+        if runner.server.gc_frozen:
+            if not made:
+                weakref.finalize(_Cycle(), freed.append, 1)
+                made.append(1)
+            elif freed:
+                freed_while_serving.append(True)
+                stop.set()  # seen: the robot may stop
+        return robot.done()
+
+    summary = await runner.run(stop_when=each_tick)
+    assert made and freed_while_serving, summary
