@@ -3,9 +3,9 @@
     from ftsensor import FTSensor, SimulatedSensor
 """
 
-from .driver import FTSensor, Sample, SampleFlag, SensorTimeout
+from .driver import FTSensor, PollingStopped, Sample, SampleFlag, SensorTimeout
 from .protocol import Identity, Op, ProtocolError
 from .simulated import Faults, SimulatedSensor
 
-__all__ = ["FTSensor", "Sample", "SampleFlag", "SensorTimeout", "Identity", "Op", "ProtocolError",
+__all__ = ["FTSensor", "Sample", "SampleFlag", "SensorTimeout", "PollingStopped", "Identity", "Op", "ProtocolError",
            "Faults", "SimulatedSensor"]

@@ -79,6 +79,10 @@ class SensorTimeout(TimeoutError):
     """The sensor did not answer a request in time."""
 
 
+class PollingStopped(SensorTimeout):
+    """The polling task ended (an error in it), so no sample will come; the error is in the text."""
+
+
 class FTSensor:
     """A polled force/torque sensor. Use ``async with FTSensor(bus) as sensor:`` or start/stop."""
 
@@ -338,10 +342,28 @@ class FTSensor:
                 t_next = self.clock()
 
     async def wait_sample(self) -> Sample:
-        """The next sample the polling produces."""
+        """The next sample the polling produces; :class:`PollingStopped` if the polling has ended
+        or ends before it (never a wait for a sample that cannot come)."""
+        task = self._poll_task
+        if task is None or task.done():
+            raise PollingStopped(self._polling_end(task))
         self._new_sample.clear()
-        await self._new_sample.wait()
+        waiter = asyncio.ensure_future(self._new_sample.wait())
+        try:
+            await asyncio.wait((waiter, task), return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            waiter.cancel()
+        if not self._new_sample.is_set():
+            raise PollingStopped(self._polling_end(task))
         return self.latest  # type: ignore[return-value]
+
+    @staticmethod
+    def _polling_end(task: asyncio.Task | None) -> str:
+        if task is None:
+            return "the sensor is not being polled"
+        if task.done() and not task.cancelled() and task.exception() is not None:
+            return f"the sensor's polling stopped: {task.exception()!r}"
+        return "the sensor's polling stopped"
 
     async def tare(self, n: int = 100, max_tries: int | None = None) -> np.ndarray:
         """Average ``n`` valid raw readings into the bias; returns it (counts)."""

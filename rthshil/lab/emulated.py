@@ -18,7 +18,7 @@ from typing import Callable
 
 import can
 
-from ftsensor import FTSensor, SimulatedSensor
+from ftsensor import FTSensor, PollingStopped, SimulatedSensor
 from ftsensor.simulated import default_calibration
 from rsi_emulator.emulator import Emulator, EmulatorSettings
 
@@ -95,6 +95,8 @@ class EmulatedLab:
             try:
                 await self.sensor.start()
                 await self.sensor.tare(tare_samples)
+            except PollingStopped as exc:  # an error in the driver's polling, not the host
+                raise LoopbackFault(f"the force sensor's driver failed at the start ({exc})") from None
             except (TimeoutError, OSError) as exc:  # a starved host can keep the simulated sensor from answering
                 raise LoopbackFault(f"the simulated force sensor did not answer at the start ({exc}): its thread "
                                     "did not run in time (a busy host); run it again") from None

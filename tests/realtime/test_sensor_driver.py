@@ -275,3 +275,49 @@ async def test_a_reply_that_comes_after_its_poll_timed_out_is_discarded_not_take
     # a reading is of the instant its request left (the device samples when it gets it), never older
     lag = [(20.0 + rate * (s.t - t0)) - s.wrench[2] for s in valid]
     assert max(lag) < 0.5, f"a stale reading: {max(lag) / rate * 1e3:.1f} ms old"
+
+
+async def test_a_tare_whose_polling_died_raises_at_once_with_the_error_never_waits_forever():
+    # an error inside the polling (here the gauges' conversion) ends the polling task; a tare
+    # waiting for its samples must not wait for ever for one that cannot come
+    from ftsensor import PollingStopped
+
+    bus, dev_bus = _bus_pair("polling-dies")
+    sim = SimulatedSensor(dev_bus, wrench=lambda: WRENCH)
+    sim.start()
+    sensor = FTSensor(bus)
+    try:
+        await sensor.start(poll=False)
+
+        def broken(gauges):
+            raise ArithmeticError("calibration lost")
+
+        sensor.to_wrench = broken
+        sensor.start_polling()
+        with pytest.raises(PollingStopped, match="calibration lost"):
+            await asyncio.wait_for(sensor.tare(10), timeout=30.0)
+        with pytest.raises(PollingStopped, match="calibration lost"):  # and again, at once
+            await asyncio.wait_for(sensor.wait_sample(), timeout=30.0)
+    finally:
+        await sensor.stop()
+        sim.stop()
+        bus.shutdown()
+        dev_bus.shutdown()
+
+
+async def test_the_emulated_lab_names_a_driver_whose_polling_died_at_the_start():
+    from rthshil.lab.emulated import EmulatedLab
+    from rthshil.lab.loopback import LoopbackFault
+    from rthshil.model.period import DEFAULT_PERIOD
+    from rthshil.model.scenario import load_scenario
+    from rthshil.rsi.tasks import HoldTask
+    from rthshil.transfer.settings import TransferSettings
+
+    lab = EmulatedLab(TransferSettings(), DEFAULT_PERIOD)
+
+    def broken(gauges):
+        raise ArithmeticError("calibration lost")
+
+    lab.sensor.to_wrench = broken
+    with pytest.raises(LoopbackFault, match=r"driver failed at the start .*calibration lost"):
+        await asyncio.wait_for(lab.run(HoldTask(), load_scenario("kist-table1")), timeout=60.0)
