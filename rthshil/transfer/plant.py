@@ -371,17 +371,25 @@ class ForceHistory:
         return self._n
 
     def at(self, t: float) -> float:
-        """The force at time ``t`` (s), linear between steps, held beyond the newest."""
-        n = self._n
-        if n == 0:
-            return 0.0
-        xs, cap = self._x, self._cap
-        oldest = max(0, n - cap + self._margin)
+        """The force at time ``t`` (s), linear between steps, held beyond the newest. A reader
+        held off the interpreter while the writer laps the slots it read (more than ``margin``
+        steps) reads again: it never returns a slot written over."""
+        xs, cap, margin = self._x, self._cap, self._margin
         x = t / self.dt
-        k = int(x) if x > 0 else 0
-        if k >= n - 1:
-            return xs[(n - 1) % cap]
-        if k < oldest:
-            return xs[oldest % cap]
-        a = xs[k % cap]
-        return a + (xs[(k + 1) % cap] - a) * (x - k)
+        while True:
+            n = self._n
+            if n == 0:
+                return 0.0
+            oldest = max(0, n - cap + margin)
+            k = int(x) if x > 0 else 0
+            if k >= n - 1:
+                k = n - 1
+                v = xs[k % cap]
+            elif k < oldest:
+                k = oldest
+                v = xs[k % cap]
+            else:
+                a = xs[k % cap]
+                v = a + (xs[(k + 1) % cap] - a) * (x - k)
+            if k + cap > self._n:  # the writer has not begun to write over the oldest slot read
+                return v

@@ -44,10 +44,13 @@ def test_the_force_history_is_bounded_and_reads_recent_instants_from_another_thr
     errors = []
 
     def read():
+        # half-way between two steps of a ramp: a read in the window is exactly half-way (k + 0.5);
+        # one older than kept, or lapped while this thread waited, is the oldest kept (a whole
+        # number). A slot written over while it was read gives neither.
         for _ in range(20000):
-            t = h.appended * 0.001 - 0.05
+            t = (h.appended - 50.5) * 0.001
             v = h.at(t)
-            if abs(v - t * 1000) > 1e-6 and v < h.appended - 990:
+            if abs(v - t * 1000) > 1e-6 and abs(v - round(v)) > 1e-6:
                 errors.append((t, v))
 
     reader = threading.Thread(target=read)
