@@ -19,9 +19,10 @@ from rsi_emulator.emulator import Emulator
 from ..control.multirecord import server_columns, server_formats
 from ..control.record import RecordWriter
 from ..model.axes import is_rotation
-from ..model.multireference import MultiAxisReference, multi_axis_reference
+from ..model.multireference import MultiAxisReference
 from ..model.multiscenario import MultiAxisScenario
 from ..model.period import DEFAULT_PERIOD, CommandPeriod
+from ..model.refcache import cached_multi_axis_reference
 from ..rsi.listener import Listener
 from ..rsi.multirths import MultiAxisRthsTask, at_period
 from ..rsi.server import RsiServer
@@ -44,7 +45,7 @@ async def run_multi_axis_loopback(scenario: MultiAxisScenario, transfer: Transfe
     ``force``: the sensor channel's sample-age rules (default: the one-axis loopback's)."""
     scenario = transfer.applied_to(scenario)
     sc = at_period(scenario, period)
-    reference = multi_axis_reference(sc)
+    reference = cached_multi_axis_reference(sc)
     lab = EmulatedLab(transfer, period, "cartesian", timeout, sensor_range=sensor_rating(reference))
     force = force or ForceChannel(fault_after_s=LOOPBACK_FORCE_FAULT_S, max_repeats=trials)
     reference = reference if with_reference else None

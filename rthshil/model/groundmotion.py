@@ -46,11 +46,16 @@ class GroundMotion:
         return np.interp(t, self.t_s, self.acc_m_s2, left=0.0, right=0.0)
 
 
+def record_path(name_or_path: str) -> Path:
+    """The file of a built-in record's name, or the path given."""
+    return RECORDS_DIR / f"{name_or_path}.csv" if name_or_path in BUILT_IN else Path(name_or_path)
+
+
 def load_ground_motion(name_or_path: str) -> GroundMotion:
     """A built-in record by name (``elcentro``, ``kobe``, ``morganhill``) or a CSV/whitespace file
     of two columns (a header line is skipped). Refused: a missing file, fewer than two samples,
     a time that does not increase, a value that is not finite."""
-    path = RECORDS_DIR / f"{name_or_path}.csv" if name_or_path in BUILT_IN else Path(name_or_path)
+    path = record_path(name_or_path)
     if not path.exists():
         raise ConfigError(f"ground motion {name_or_path!r}: not one of {', '.join(BUILT_IN)} and no such file")
     if path.is_dir():

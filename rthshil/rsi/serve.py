@@ -91,9 +91,9 @@ def _check_limits(cfg: ServeConfig, scenario: MultiAxisScenario) -> None:
     """A multi-axis scenario whose reference moves an axis beyond the server's limits stops here
     (its corrections would be bounded, the run spoiled)."""
     from ..model.axes import TO_BOUNDARY, is_rotation
-    from ..model.multireference import multi_axis_reference
+    from ..model.refcache import cached_multi_axis_reference
 
-    ref = multi_axis_reference(scenario)
+    ref = cached_multi_axis_reference(scenario)
     for j, axis in enumerate(scenario.axes):
         peak = float(np.max(np.abs(ref.z[:, j] - scenario.z0[j]))) * TO_BOUNDARY[axis]
         limit = cfg.limits.max_rotation_deg if is_rotation(axis) else cfg.limits.max_translation_mm
@@ -136,12 +136,12 @@ async def serve(cfg: ServeConfig, run: ServeRun,
                 await sensor.tare(cfg.sensor.tare_samples)
             assert run.scenario is not None
         if sensor is not None and isinstance(run.scenario, MultiAxisScenario):
-            from ..model.multireference import multi_axis_reference
+            from ..model.refcache import cached_multi_axis_reference
 
             task = MultiAxisRthsTask(run.scenario, sensor, run.trials or cfg.experiment.trials,
                                      cfg.experiment.settle_s, cfg.experiment.return_s, cfg.sensor.force,
                                      period=period, health=cfg.experiment.health,
-                                     reference=multi_axis_reference(at_period(run.scenario, period)))
+                                     reference=cached_multi_axis_reference(at_period(run.scenario, period)))
         elif sensor is not None:
             assert isinstance(run.scenario, Scenario)
             task = RthsTask(run.scenario, sensor, run.trials or cfg.experiment.trials, cfg.experiment.settle_s,

@@ -88,7 +88,7 @@ def scenario_of(point: Point):
 
 def run_point(point: Point) -> dict:
     from ..model.marths import reference_response
-    from ..model.multireference import multi_axis_reference
+    from ..model.refcache import cached_multi_axis_reference
     from ..transfer.settings import TransferSettings
     from .marthscriteria import axis_criteria
     from .multivirtual import MultiAxisExperiment
@@ -99,7 +99,7 @@ def run_point(point: Point) -> dict:
     transfer = TransferSettings.of_defaults(sc.transfer, point.actuator)
     transfer = TransferSettings(pre, post, transfer.actuator, transfer.actuator_options, transfer.controller)
     trials = point.trials if point.controller in LEARNING else 1
-    hybrid = multi_axis_reference(sc)
+    hybrid = cached_multi_axis_reference(sc)
     campaign = MultiAxisExperiment(sc, transfer).run(trials, hybrid)
     rec = campaign.last
     diverged = campaign.diverged

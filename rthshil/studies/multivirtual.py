@@ -19,8 +19,9 @@ import numpy as np
 from ..control.multiaxis import MultiAxisLoop
 from ..control.multirecord import MultiAxisRecord
 from ..control.trials import TrialDriver, TrialResult
-from ..model.multireference import MultiAxisReference, multi_axis_reference
+from ..model.multireference import MultiAxisReference
 from ..model.multiscenario import MultiAxisScenario
+from ..model.refcache import cached_multi_axis_reference
 from ..transfer.actuators import LimitViolation
 from ..transfer.multiplant import MultiAxisPlant
 from ..transfer.settings import TransferSettings
@@ -119,7 +120,7 @@ def ilc_decisions(loop: MultiAxisLoop) -> dict:
 
 def run_multi_axis_campaign(scenario: MultiAxisScenario, transfer: TransferSettings, trials: int,
                             with_reference: bool = True, progress=None, on_trial=None) -> MultiAxisCampaign:
-    reference = multi_axis_reference(scenario) if with_reference else None
+    reference = cached_multi_axis_reference(scenario) if with_reference else None
     return MultiAxisExperiment(scenario, transfer).run(trials, reference, progress, on_trial)
 
 
