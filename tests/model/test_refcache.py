@@ -11,18 +11,23 @@ from rthshil.model.scenario import load_scenario
 from rthshil.model.shear_building import shear_building
 
 
-@pytest.fixture()
-def counted(monkeypatch, tmp_path):
+def count_solves(monkeypatch, tmp_path, module, name: str) -> list[str]:
+    """A fresh cache folder, and the names of the scenarios ``module.name`` solves from now on."""
     monkeypatch.setenv("RTHSHIL_CACHE_DIR", str(tmp_path / "cache"))
     calls = []
-    real = refcache.reference_solution
+    real = getattr(module, name)
 
     def counting(*a, **k):
         calls.append(a[0].name)
         return real(*a, **k)
 
-    monkeypatch.setattr(refcache, "reference_solution", counting)
+    monkeypatch.setattr(module, name, counting)
     return calls
+
+
+@pytest.fixture()
+def counted(monkeypatch, tmp_path):
+    return count_solves(monkeypatch, tmp_path, refcache, "reference_solution")
 
 
 def test_the_second_call_reads_the_first_ones_arrays(table1, counted):
@@ -71,16 +76,7 @@ def test_off_and_an_unwritable_folder_just_compute(table1, counted, monkeypatch,
 
 @pytest.fixture()
 def counted_multi(monkeypatch, tmp_path):
-    monkeypatch.setenv("RTHSHIL_CACHE_DIR", str(tmp_path / "cache"))
-    calls = []
-    real = multireference.multi_axis_reference
-
-    def counting(*a, **k):
-        calls.append(a[0].name)
-        return real(*a, **k)
-
-    monkeypatch.setattr(multireference, "multi_axis_reference", counting)
-    return calls
+    return count_solves(monkeypatch, tmp_path, multireference, "multi_axis_reference")
 
 
 def short_3d():
