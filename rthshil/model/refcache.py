@@ -51,14 +51,19 @@ def reference_key(scenario: Scenario, method: str, rtol: float, atol: float) -> 
     doc["scenario"].pop("name", None)  # the name changes nothing
     doc["scenario"].pop("transfer", None)  # nor does the transfer system: the reference has none
     doc["scenario"].pop("touch_off", None)  # nor a calibration of the lab
-    h = hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode())
     files = scenario.numerical.matrices_files
-    if files is not None:
-        for name in ("mass", "damping", "stiffness", "base_stiffness", "base_damping", "constant_force"):
-            try:
-                h.update(Path(getattr(files, name)).read_bytes())
-            except OSError:
-                h.update(b"missing:" + getattr(files, name).encode())
+    names = ("mass", "damping", "stiffness", "base_stiffness", "base_damping", "constant_force")
+    return _key(doc, [getattr(files, name) for name in names] if files is not None else [])
+
+
+def _key(doc: dict, files: list[str]) -> str:
+    """The hash of ``doc`` and of the bytes of ``files`` (a file that cannot be read by its name)."""
+    h = hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode())
+    for path in files:
+        try:
+            h.update(Path(path).read_bytes())
+        except OSError:
+            h.update(b"missing:" + path.encode())
     return h.hexdigest()[:32]
 
 
@@ -79,18 +84,12 @@ def multi_axis_reference_key(scenario: MultiAxisScenario, cycles: int | None = N
     doc = {"format": FORMAT, "kind": "multi-axis", "scenario": to_mapping(scenario), "cycles": cycles}
     for name in ("name", "transfer", "ilc", "ilc_coupling", "npc", "axis", "compensator", "kp"):
         doc["scenario"].pop(name, None)  # none of them changes the monolithic model's motion
-    h = hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode())
     files: list[Path] = []
     if scenario.excitation.kind == "ground":
         files.append(record_path(scenario.excitation.record))
     if scenario.numerical.model == "frame":
         files += [MARTHS_DATA / "K_matrix.csv", MARTHS_DATA / "M_matrix.csv"]
-    for path in files:
-        try:
-            h.update(path.read_bytes())
-        except OSError:
-            h.update(b"missing:" + str(path).encode())
-    return h.hexdigest()[:32]
+    return _key(doc, [str(path) for path in files])
 
 
 def cached_multi_axis_reference(scenario: MultiAxisScenario, cycles: int | None = None) -> MultiAxisReference:
