@@ -1,8 +1,11 @@
 """A simulated CAN force/torque sensor that answers the real protocol.
 
-:class:`SimulatedSensor` is a device on a python-can bus: its own thread receives requests and
-answers them as the device would, so a real sensor can take its place with no change to the
-driver. The true wrench comes from ``wrench()`` (N, N m) at the instant the gauges are
+:class:`SimulatedSensor` is a device on a python-can bus: it receives requests and answers them
+as the device would, so a real sensor can take its place with no change to the driver. It runs
+in a thread of its own (:meth:`~SimulatedSensor.start`), or, on a bus with a file descriptor
+(:class:`~ftsensor.selectable.SelectableVirtualBus`), on an event loop
+(:meth:`~SimulatedSensor.serve_on`): no thread then waits for the interpreter, which matters in
+a process that also runs the RSI server and the emulated robot (the emulated lab). The true wrench comes from ``wrench()`` (N, N m) at the instant the gauges are
 sampled; it becomes gauge counts through the inverse of a realistic, non-diagonal
 calibration matrix, plus per-gauge offset and noise, rounded to 16 bits and saturated at the
 ends. Timing: each reply leaves after the configured turnaround time plus the bit time of the
@@ -15,6 +18,7 @@ Defaults model a 330 N / 30 N m sensor (the paper used a SCHUNK FTS 330/30) at 1
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 from dataclasses import dataclass
@@ -24,6 +28,7 @@ import can
 import numpy as np
 
 from . import protocol as p
+from .looptimer import LoopTimer
 from .protocol import Op
 
 
@@ -100,6 +105,9 @@ class SimulatedSensor:
         self.calibration_index = 0
         self._rng = np.random.default_rng(seed)
         self._thread: threading.Thread | None = None
+        self._timer: LoopTimer | None = None  # serving on a loop (serve_on)
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._fd = -1
         self._running = threading.Event()
         self._stuck: int | None = None
         self.requests = 0
@@ -124,7 +132,7 @@ class SimulatedSensor:
 
     # -- the device's protocol ----------------------------------------------------------------
     def start(self) -> None:
-        if self._thread is not None:
+        if self._thread is not None or self._timer is not None:
             return
         self._running.set()
         self._thread = threading.Thread(target=self._serve, name=f"sim-ft-{self.base_id:#x}", daemon=True)
@@ -135,6 +143,10 @@ class SimulatedSensor:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        if self._timer is not None:
+            self._loop.remove_reader(self._fd)  # type: ignore[union-attr]
+            self._timer.close()
+            self._timer = None
 
     def __enter__(self) -> "SimulatedSensor":
         self.start()
@@ -143,40 +155,70 @@ class SimulatedSensor:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    def serve_on(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Answer from ``loop`` instead of a thread (the bus must have a file descriptor: a
+        :class:`~ftsensor.selectable.SelectableVirtualBus`); each reply leaves at its instant
+        (:class:`~ftsensor.looptimer.LoopTimer`: microseconds, not asyncio's milliseconds), in
+        order. :meth:`stop` ends it."""
+        if self._thread is not None or self._timer is not None:
+            return
+        fd = self.bus.fileno()
+        self._timer = LoopTimer(loop)
+        self._loop, self._fd = loop, fd
+        loop.add_reader(fd, self._on_request)
+
+    def _on_request(self) -> None:
+        while (msg := self.bus.recv(0)) is not None:
+            reply = self._reply_to(msg)
+            if reply is not None:
+                leaves_at, frames = reply
+                self._timer.call_at(leaves_at, lambda frames=frames: self._send(frames))  # type: ignore[union-attr]
+
     def _serve(self) -> None:
         while self._running.is_set():
             msg = self.bus.recv(timeout=0.05)
-            if msg is None or msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame:
+            if msg is None:
                 continue
-            base, op = p.split_id(msg.arbitration_id)
-            if base != self.base_id:
-                continue
-            t_rx, wall_rx = time.perf_counter(), time.time()
-            reply_base = self.base_id  # an echo of 'set base ID' still leaves on the old ID
-            try:
-                replies = self._answer(op, bytes(msg.data))
-            except p.ProtocolError:
-                continue  # the device ignores requests it cannot parse
-            if not replies:
-                continue
-            # Bus time of the replies, then the device's turnaround since the request arrived.
-            bits = sum(p.frame_bits(len(d)) for _, d in replies)
-            late = self.faults.late_s if (op == Op.GAUGES and self.faults.late_every
-                                          and self.gauge_replies % self.faults.late_every == 0) else 0.0
-            leaves = self.turnaround + bits / self.bitrate + late
-            self._sleep_until(t_rx + leaves)
-            # stamped with the instant the device puts them on the bus (wall clock, as python-can
-            # stamps), not when this thread got to send them: a busy host that delays the thread
-            # delays the frames, never the device. A virtual bus keeps the stamp when created with
-            # preserve_timestamps=True (the emulated lab's is); a real bus stamps on receipt
-            for rop, data in replies:
-                self.bus.send(can.Message(timestamp=wall_rx + leaves, arbitration_id=p.can_id(reply_base, rop),
-                                          data=data, is_extended_id=False))
+            reply = self._reply_to(msg)
+            if reply is not None:
+                self._sleep_until(reply[0])
+                self._send(reply[1])
+
+    def _send(self, frames: list[can.Message]) -> None:
+        for frame in frames:
+            self.bus.send(frame)
+
+    def _reply_to(self, msg: can.Message) -> tuple[float, list[can.Message]] | None:
+        """The reply frames to a request and the monotonic instant (s) they leave, or None."""
+        if msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame:
+            return None
+        base, op = p.split_id(msg.arbitration_id)
+        if base != self.base_id:
+            return None
+        t_rx, wall_rx = time.monotonic(), time.time()
+        reply_base = self.base_id  # an echo of 'set base ID' still leaves on the old ID
+        try:
+            replies = self._answer(op, bytes(msg.data))
+        except p.ProtocolError:
+            return None  # the device ignores requests it cannot parse
+        if not replies:
+            return None
+        # Bus time of the replies, then the device's turnaround since the request arrived.
+        bits = sum(p.frame_bits(len(d)) for _, d in replies)
+        late = self.faults.late_s if (op == Op.GAUGES and self.faults.late_every
+                                      and self.gauge_replies % self.faults.late_every == 0) else 0.0
+        leaves = self.turnaround + bits / self.bitrate + late
+        # stamped with the instant the device puts them on the bus (wall clock, as python-can
+        # stamps), not when the host got to send them: a busy host that delays the thread or the
+        # loop delays the frames, never the device. A virtual bus keeps the stamp when created
+        # with preserve_timestamps=True (the emulated lab's is); a real bus stamps on receipt
+        return t_rx + leaves, [can.Message(timestamp=wall_rx + leaves, arbitration_id=p.can_id(reply_base, rop),
+                                           data=data, is_extended_id=False) for rop, data in replies]
 
     @staticmethod
     def _sleep_until(deadline: float) -> None:
         while True:
-            left = deadline - time.perf_counter()
+            left = deadline - time.monotonic()
             if left <= 0:
                 return
             time.sleep(left if left > 2e-4 else 0)

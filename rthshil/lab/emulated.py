@@ -7,6 +7,14 @@ bus, an :class:`ftsensor.FTSensor` driver polling it at 1 kHz, and the RSI serve
 (:class:`~rthshil.rsi.server.RsiServer` run by the :class:`~rthshil.rsi.runner.ServerRunner`)
 with whatever task uses that driver. The driver is tared with the specimen at rest before the
 server starts, as a real lab does.
+
+Everything runs on one event loop, no thread of its own: the bus's two ends are
+:class:`ftsensor.selectable.SelectableVirtualBus` (the driver's notifier reads its end on the loop,
+as it reads SocketCAN in a real lab), and the simulated sensor answers from the loop
+(:meth:`ftsensor.SimulatedSensor.serve_on`), each reply at its device's instant. With a thread
+for each, every poll passed two threads waiting for the interpreter: a third of a core at 1 kHz,
+replies up to milliseconds late whenever the loop was busy, and on a loaded host force samples
+stale enough to spoil trials (docs/loopback.md).
 """
 
 from __future__ import annotations
@@ -16,9 +24,8 @@ import itertools
 from dataclasses import dataclass
 from typing import Callable
 
-import can
-
 from ftsensor import FTSensor, PollingStopped, SimulatedSensor
+from ftsensor.selectable import SelectableVirtualBus
 from ftsensor.simulated import default_calibration
 from rsi_emulator.emulator import Emulator, EmulatorSettings
 
@@ -34,10 +41,10 @@ from ..transfer.settings import TransferSettings
 
 _channels = itertools.count()
 
-# The simulated sensor answers from a thread of this process through python-can's virtual bus: a
-# reply passes two Python threads and the event loop, 0.75 ms at the median and beyond 2 ms (a
-# real sensor's timeout) about once in 200 polls on the 2-core machine. Each of those was a
-# timeout, and a 7 ms hole in the force samples; at 5 ms they are 1 in 2000 (docs/loopback.md).
+# The simulated sensor's replies wait for the event loop, which runs the server's and the
+# emulator's cycles too: beyond 2 ms (a real sensor's timeout) when the host holds the process
+# off. Each of those would be a timeout and a 7 ms hole in the force samples; the driver waits
+# 5 ms for them (docs/loopback.md).
 SIMULATED_REPLY_TIMEOUT_S = 0.005
 
 
@@ -65,10 +72,10 @@ class EmulatedLab:
         self.timeout = timeout
         self.eth = load_ethernet_config(default_config_path(space))
         channel = f"rthshil-emulated-lab-{next(_channels)}"
-        self._bus = can.Bus(interface="virtual", channel=channel)
+        self._bus = SelectableVirtualBus(channel)
         # the device's side keeps the simulated sensor's stamps (when each reply was on the bus): the
         # driver tells a late reply from the next one by them, however late the host lets it through
-        self._dev_bus = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
+        self._dev_bus = SelectableVirtualBus(channel, preserve_timestamps=True)
         self.sensor = FTSensor(self._bus, reply_timeout_s=SIMULATED_REPLY_TIMEOUT_S)
 
     async def run(self, task: Task, cell_scenario: Scenario,
@@ -88,7 +95,7 @@ class EmulatedLab:
                        cell_scenario, status_stream=None)
         calibration = None if self.sensor_range is None else default_calibration(*self.sensor_range)
         sim = SimulatedSensor(self._dev_bus, wrench=emu.wrench, calibration=calibration)
-        sim.start()
+        sim.serve_on(asyncio.get_running_loop())
         emu_task: asyncio.Task | None = None
         runner: ServerRunner | None = None
         try:
@@ -98,8 +105,8 @@ class EmulatedLab:
             except PollingStopped as exc:  # an error in the driver's polling, not the host
                 raise LoopbackFault(f"the force sensor's driver failed at the start ({exc})") from None
             except (TimeoutError, OSError) as exc:  # a starved host can keep the simulated sensor from answering
-                raise LoopbackFault(f"the simulated force sensor did not answer at the start ({exc}): its thread "
-                                    "did not run in time (a busy host); run it again") from None
+                raise LoopbackFault(f"the simulated force sensor did not answer at the start ({exc}): the host "
+                                    "held this process off for too long; run it again") from None
             server = RsiServer(self.eth, task, "127.0.0.1", self.limits, period=self.period)
             runner = ServerRunner(server, "127.0.0.1", 0, listeners(server, emu), status_log=False)
             port = await runner.start()

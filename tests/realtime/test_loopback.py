@@ -2,6 +2,7 @@
 
 import asyncio
 import json
+import threading
 
 import numpy as np
 import pytest
@@ -11,15 +12,29 @@ from rthshil.lab.latency import phase_delay
 from rthshil.lab.loopback import run_loopback
 from rthshil.model.period import CommandPeriod
 from rthshil.model.scenario import load_scenario
+from rthshil.rsi.listener import Listener
 from rthshil.studies.virtual import VirtualExperiment
 from rthshil.transfer.settings import TransferSettings
 
 from ..helpers.roomy import ROOMY_HEALTH, roomy_force
 
 
+class _Threads(Listener):
+    """Counts the process's threads once a second while the lab runs."""
+
+    def __init__(self):
+        self.seen: set[threading.Thread] = set()
+
+    def on_second(self, status: dict) -> None:
+        self.seen |= set(threading.enumerate())
+
+
 def test_loopback_learns_and_agrees_with_the_virtual_experiment(table1):
+    threads, before = _Threads(), set(threading.enumerate())
     res = asyncio.run(run_loopback(table1, TransferSettings(0.01, 0.01, "kr16"), 2, settle_s=0.3, return_s=0.5,
-                                   health=ROOMY_HEALTH))
+                                   health=ROOMY_HEALTH, monitor=lambda server, emu: threads))
+    # the lab is one event loop: no thread for the simulated sensor or for the driver's notifier
+    assert threads.seen and not threads.seen - before
     d = res.as_dict()
     assert d["rsi_timeouts"] == 0 and d["fault"] is None
     # a trial the loaded host spoiled (a sensor sample over 50 ms late) is aborted and repeated
@@ -104,12 +119,12 @@ def test_a_controller_that_stops_before_the_campaign_ends_is_a_fault():
 
 
 def test_a_simulated_sensor_that_does_not_answer_at_the_start_is_a_fault_in_one_line(monkeypatch, tmp_path, capsys):
-    """A host so busy that the simulated sensor's thread cannot answer the driver's identity
-    request (seen with two loopbacks at SCHED_FIFO on 2 cores): the CLI says so in one line and
-    exits 1, no traceback."""
+    """A simulated sensor that cannot answer the driver's identity request (once seen with two
+    loopbacks at SCHED_FIFO on 2 cores, when it had a thread of its own): the CLI says so in one
+    line and exits 1, no traceback."""
     from ftsensor import SimulatedSensor
 
-    monkeypatch.setattr(SimulatedSensor, "start", lambda self: None)  # its thread never runs: no reply
+    monkeypatch.setattr(SimulatedSensor, "serve_on", lambda self, loop: None)  # it never answers
     out = tmp_path / "run.json"
     code = main(["loopback", "--trials", "1", "--quiet", "--json", str(out)])
     err = capsys.readouterr().err

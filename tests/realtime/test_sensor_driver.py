@@ -12,6 +12,7 @@ from ftsensor import Faults, FTSensor, SampleFlag, SimulatedSensor
 from ftsensor import protocol as p
 from ftsensor.cli import main as ftsensor_main
 from ftsensor.driver import LATE_WAIT_S
+from ftsensor.selectable import SelectableVirtualBus
 
 WRENCH = (12.5, -30.0, 150.0, 2.5, -1.25, 0.75)
 
@@ -89,10 +90,23 @@ def test_an_independent_client_reads_the_simulated_sensor():
         dev_bus.shutdown()
 
 
-async def _with_sensor(name, sim_kwargs, body, **drv):
-    bus, dev_bus = _bus_pair(name)
+@pytest.fixture(params=["thread", "loop"])
+def serving(request):
+    """How the simulated sensor runs: its own thread on python-can's virtual bus, or the event loop
+    on the selectable one (the emulated lab's way)."""
+    return request.param
+
+
+async def _with_sensor(serving, name, sim_kwargs, body, **drv):
+    if serving == "loop":
+        bus, dev_bus = SelectableVirtualBus(name), SelectableVirtualBus(name, preserve_timestamps=True)
+    else:
+        bus, dev_bus = _bus_pair(name)
     sim = SimulatedSensor(dev_bus, **sim_kwargs)
-    sim.start()
+    if serving == "loop":
+        sim.serve_on(asyncio.get_running_loop())
+    else:
+        sim.start()
     sensor = FTSensor(bus, **drv)
     try:
         await sensor.start(poll=False)
@@ -104,7 +118,7 @@ async def _with_sensor(name, sim_kwargs, body, **drv):
         dev_bus.shutdown()
 
 
-async def test_driver_reads_identity_tares_and_recovers_the_wrench():
+async def test_driver_reads_identity_tares_and_recovers_the_wrench(serving):
     load = {"w": (0.0,) * 6}
 
     async def body(sensor, sim):
@@ -127,7 +141,7 @@ async def test_driver_reads_identity_tares_and_recovers_the_wrench():
         assert np.allclose(s.wrench, WRENCH, atol=0.1)
         return s
 
-    await _with_sensor("identity", {"wrench": lambda: load["w"], "noise_counts": 0.0}, body)
+    await _with_sensor(serving, "identity", {"wrench": lambda: load["w"], "noise_counts": 0.0}, body)
 
 
 async def _answered(sensor, tries: int = 50):
@@ -150,20 +164,20 @@ async def _until_polled(sensor, polls: int, limit_s: float = 60.0) -> None:
     raise AssertionError(f"only {sensor.counters['polls']} polls in {limit_s:g} s")
 
 
-async def test_dropped_replies_are_invalid_samples_and_counted_timeouts():
+async def test_dropped_replies_are_invalid_samples_and_counted_timeouts(serving):
     async def body(sensor, sim):
         sensor.start_polling()
         await _until_polled(sensor, 300)
         return sensor
 
-    sensor = await _with_sensor("drops", {"faults": Faults(drop_every=10)}, body)
+    sensor = await _with_sensor(serving, "drops", {"faults": Faults(drop_every=10)}, body)
     c = sensor.counters
     assert c["polls"] >= 300 and c["timeouts"] >= c["polls"] // 12
     bad = [s for s in sensor.samples() if s.flags & SampleFlag.TIMEOUT]
     assert bad and all(np.isnan(s.wrench).all() for s in bad)  # never a silent zero
 
 
-async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
+async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged(serving):
     faults = Faults()
 
     async def body(sensor, sim):
@@ -184,19 +198,19 @@ async def test_status_errors_saturation_and_a_stuck_gauge_are_flagged():
         assert s.flags & SampleFlag.STUCK_GAUGE
         return sensor
 
-    sensor = await _with_sensor("faults", {"faults": faults}, body, stuck_after=10)
+    sensor = await _with_sensor(serving, "faults", {"faults": faults}, body, stuck_after=10)
     c = sensor.counters
     assert c["status_errors"] == 1 and c["saturated"] == 1 and c["stuck_gauge"] >= 1
 
 
-async def test_calibration_select_and_adc_diagnostics():
+async def test_calibration_select_and_adc_diagnostics(serving):
     async def body(sensor, sim):
         await sensor.set_calibration(3)
         assert sim.calibration_index == 3 and sensor.identity.serial == "FT33030S"
         assert await sensor.adc_diagnostic(2) == 2050  # the simulator's diagnostic value
         return sensor
 
-    await _with_sensor("calib", {}, body)
+    await _with_sensor(serving, "calib", {}, body)
 
 
 async def test_a_missing_sensor_is_a_clear_timeout():
@@ -227,7 +241,7 @@ def test_probe_with_a_simulated_sensor_reports_its_figures(tmp_path):
     assert {"p50_us", "p99_us"} <= set(d["latency"])
 
 
-async def test_valid_sample_at_skips_invalid_samples():
+async def test_valid_sample_at_skips_invalid_samples(serving):
     async def body(sensor, sim):
         good = await _answered(sensor)
         sim.faults.drop_every = 1  # every reply dropped from now on
@@ -237,10 +251,10 @@ async def test_valid_sample_at_skips_invalid_samples():
         assert sensor.valid_sample_at(good.t - 1.0) is None
         return sensor
 
-    await _with_sensor("validat", {"faults": Faults()}, body, reply_timeout_s=0.003)
+    await _with_sensor(serving, "validat", {"faults": Faults()}, body, reply_timeout_s=0.003)
 
 
-async def test_a_reply_that_comes_after_its_poll_timed_out_is_discarded_not_taken_for_the_next():
+async def test_a_reply_that_comes_after_its_poll_timed_out_is_discarded_not_taken_for_the_next(serving):
     """The protocol has no sequence numbers: a late reply must never become the next poll's reading.
     The simulated wrench is a ramp in time, so a stale reading shows a value older than its stamp."""
     import time
@@ -262,7 +276,7 @@ async def test_a_reply_that_comes_after_its_poll_timed_out_is_discarded_not_take
     # replies further, so the margin is what keeps this test about the driver, not the host
     late_s = 0.004
     assert 2e-3 < late_s and late_s + 3e-3 <= 2e-3 + LATE_WAIT_S
-    sensor = await _with_sensor("late", {"wrench": lambda: (0.0, 0.0, 20.0 + rate * (time.monotonic() - t0), 0, 0, 0),
+    sensor = await _with_sensor(serving, "late", {"wrench": lambda: (0.0, 0.0, 20.0 + rate * (time.monotonic() - t0), 0, 0, 0),
                                          "noise_counts": 0.0, "faults": Faults(late_every=25, late_s=late_s)}, body)
     c = sensor.counters
     injected["late"] = injected["sim"].gauge_replies // 25  # the sensor and the simulator have stopped
