@@ -12,7 +12,7 @@ Everything runs on one event loop, no thread of its own: the bus's two ends are
 :class:`ftsensor.selectable.SelectableVirtualBus` (the driver's notifier reads its end on the loop,
 as it reads SocketCAN in a real lab), and the simulated sensor answers from the loop
 (:meth:`ftsensor.SimulatedSensor.serve_on`), each reply at its device's instant. With a thread
-for each, every poll passed two threads waiting for the interpreter: a third of a core at 1 kHz,
+for each, every poll passed two threads waiting for the interpreter: about a quarter of a core at 1 kHz,
 replies up to milliseconds late whenever the loop was busy, and on a loaded host force samples
 stale enough to spoil trials (docs/loopback.md).
 """
