@@ -4,8 +4,8 @@ python-can's :class:`~can.interfaces.virtual.VirtualBus` keeps each connection's
 queue with no file descriptor. ``can.Notifier`` can therefore only read it from a thread of its
 own, as the simulated sensor's device side must too: every poll then takes two thread hops, and
 each hop waits for the interpreter while the event loop runs. In a process that also runs the RSI
-server and the emulated robot (the emulated lab), the two threads took about a quarter of a core at 1 kHz and
-delays the replies whenever the loop is busy.
+server and the emulated robot (the emulated lab), the two threads took about a quarter of a core at
+1 kHz, and the replies waited whenever the loop was busy.
 
 :class:`SelectableVirtualBus` is the same bus (the same channels, the same frames: it and plain
 virtual buses can share a channel) whose queue also counts its frames on a Linux ``eventfd``.
