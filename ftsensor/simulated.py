@@ -108,6 +108,7 @@ class SimulatedSensor:
         self._timer: LoopTimer | None = None  # serving on a loop (serve_on)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._fd = -1
+        self._last_leaves, self._last_stamp = 0.0, 0.0  # on a loop: when the last reply leaves (monotonic s), its stamp
         self._running = threading.Event()
         self._stuck: int | None = None
         self.requests = 0
@@ -172,6 +173,11 @@ class SimulatedSensor:
             reply = self._reply_to(msg)
             if reply is not None:
                 leaves_at, frames = reply
+                if leaves_at < self._last_leaves:  # the device answers in order: with the one before
+                    for frame in frames:
+                        frame.timestamp = self._last_stamp
+                    leaves_at = self._last_leaves
+                self._last_leaves, self._last_stamp = leaves_at, frames[-1].timestamp
                 self._timer.call_at(leaves_at, lambda frames=frames: self._send(frames))  # type: ignore[union-attr]
 
     def _serve(self) -> None:

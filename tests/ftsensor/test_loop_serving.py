@@ -102,7 +102,7 @@ async def test_served_from_the_loop_a_reply_never_reaches_the_driver_before_the_
     sim = SimulatedSensor(dev, wrench=lambda: wrench, noise_counts=0.0, offset_counts=[0] * 6, turnaround_s=400e-6)
     threads = set(threading.enumerate())
     sim.serve_on(asyncio.get_running_loop())
-    sensor = FTSensor(bus)
+    sensor = FTSensor(bus, reply_timeout_s=1.0)  # about order and instants, not a loaded host's timeouts
     try:
         await sensor.start(poll=False)
         assert not set(threading.enumerate()) - threads  # neither the device nor the driver's notifier has one
@@ -136,3 +136,27 @@ def test_serving_from_a_loop_needs_a_bus_with_a_descriptor():
             sim.serve_on(asyncio.new_event_loop())
     finally:
         bus.shutdown()
+
+
+async def test_served_from_the_loop_a_reply_held_back_keeps_the_next_behind_it_as_the_device_does():
+    """A gauge reply injected 5 ms late: the next request's reply, due sooner, still leaves after it,
+    its stamp moved with it, as from a device that answers in order."""
+    from ftsensor import Faults
+
+    dev = SelectableVirtualBus("sel-order", preserve_timestamps=True)
+    client = can.Bus(interface="virtual", channel="sel-order")
+    sim = SimulatedSensor(dev, faults=Faults(late_every=1, late_s=0.005))
+    sim.serve_on(asyncio.get_running_loop())
+    try:
+        gauges = can.Message(arbitration_id=p.can_id(0x20, p.Op.GAUGES), data=b"", is_extended_id=False)
+        serial = can.Message(arbitration_id=p.can_id(0x20, p.Op.SERIAL), data=b"", is_extended_id=False)
+        client.send(gauges)
+        client.send(serial)  # not a gauge request: not made late itself
+        frames = [await asyncio.to_thread(client.recv, 2.0) for _ in range(3)]
+        ops = [p.split_id(f.arbitration_id)[1] for f in frames]
+        assert ops == [p.Op.GAUGES, p.Op.GAUGES_2, p.Op.SERIAL]
+        assert frames[2].timestamp >= frames[0].timestamp
+    finally:
+        sim.stop()
+        client.shutdown()
+        dev.shutdown()
