@@ -20,7 +20,7 @@ import heapq
 import itertools
 import os
 import time
-from typing import Callable
+from typing import Any, Callable
 
 CLOCK_MONOTONIC = 1
 TFD_NONBLOCK, TFD_CLOEXEC = os.O_NONBLOCK, os.O_CLOEXEC
@@ -54,14 +54,15 @@ class LoopTimer:
             raise OSError(err, f"timerfd_create: {os.strerror(err)}")
         self._fd = fd
         self._loop = loop
-        self._due: list[tuple[float, int, Callable[[], None]]] = []
+        self._due: list[tuple[float, int, Callable[..., None], tuple]] = []
         self._order = itertools.count()
         self._armed: float | None = None
         loop.add_reader(fd, self._fire)
 
-    def call_at(self, when: float, callback: Callable[[], None]) -> None:
-        """Run ``callback()`` on the loop at ``when`` (``time.monotonic()`` s), or at once if past."""
-        heapq.heappush(self._due, (when, next(self._order), callback))
+    def call_at(self, when: float, callback: Callable[..., None], *args: Any) -> None:
+        """Run ``callback(*args)`` on the loop at ``when`` (``time.monotonic()`` s), or at once if
+        past (asyncio's ``call_at`` convention: no closure to make per call)."""
+        heapq.heappush(self._due, (when, next(self._order), callback, args))
         if self._armed is None or when < self._armed:
             self._arm(when)
 
@@ -85,11 +86,11 @@ class LoopTimer:
         now = time.monotonic()
         ready = []
         while due and due[0][0] <= now:
-            ready.append(heapq.heappop(due)[2])
+            ready.append(heapq.heappop(due))
         if due:
             self._arm(due[0][0])  # before the callbacks: one that raises does not stop the rest's timer
-        for callback in ready:
-            callback()
+        for _, _, callback, args in ready:
+            callback(*args)
 
     @property
     def pending(self) -> int:

@@ -28,8 +28,8 @@ from can.interfaces.virtual import VirtualBus, channels_lock
 class _CountedQueue(queue.Queue):
     """A queue whose every frame put also counts one on an eventfd (a semaphore: one read, one frame)."""
 
-    def __init__(self, fd: int):
-        super().__init__()
+    def __init__(self, fd: int, maxsize: int = 0):
+        super().__init__(maxsize)
         self._fd = fd
 
     def put(self, item, block: bool = True, timeout: float | None = None) -> None:
@@ -43,7 +43,7 @@ class SelectableVirtualBus(VirtualBus):
     def __init__(self, channel: str, **kwargs):
         super().__init__(channel=channel, **kwargs)
         self._efd = os.eventfd(0, os.EFD_SEMAPHORE | os.EFD_NONBLOCK | os.EFD_CLOEXEC)
-        counted = _CountedQueue(self._efd)
+        counted = _CountedQueue(self._efd, self.queue.maxsize)  # the bus's rx_queue_size kept
         with channels_lock:  # the connection's queue, swapped before any frame can reach it
             self.channel[self.channel.index(self.queue)] = counted
         self.queue = counted

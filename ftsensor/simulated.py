@@ -132,8 +132,13 @@ class SimulatedSensor:
         return g
 
     # -- the device's protocol ----------------------------------------------------------------
+    @property
+    def serving(self) -> bool:
+        """Started, on its thread or on a loop."""
+        return self._thread is not None or self._timer is not None
+
     def start(self) -> None:
-        if self._thread is not None or self._timer is not None:
+        if self.serving:
             return
         self._running.set()
         self._thread = threading.Thread(target=self._serve, name=f"sim-ft-{self.base_id:#x}", daemon=True)
@@ -161,7 +166,7 @@ class SimulatedSensor:
         :class:`~ftsensor.selectable.SelectableVirtualBus`); each reply leaves at its instant
         (:class:`~ftsensor.looptimer.LoopTimer`: microseconds, not asyncio's milliseconds), in
         order. :meth:`stop` ends it."""
-        if self._thread is not None or self._timer is not None:
+        if self.serving:
             return
         fd = self.bus.fileno()
         self._timer = LoopTimer(loop)
@@ -178,7 +183,7 @@ class SimulatedSensor:
                         frame.timestamp = self._last_stamp
                     leaves_at = self._last_leaves
                 self._last_leaves, self._last_stamp = leaves_at, frames[-1].timestamp
-                self._timer.call_at(leaves_at, lambda frames=frames: self._send(frames))  # type: ignore[union-attr]
+                self._timer.call_at(leaves_at, self._send, frames)  # type: ignore[union-attr]
 
     def _serve(self) -> None:
         while self._running.is_set():
