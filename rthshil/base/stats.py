@@ -2,20 +2,35 @@
 
 :class:`Histogram` keeps counts in fixed 1-unit bins (1 us for latencies), so adding a value
 on a hot path is two integer increments, memory is bounded however long the run, and the
-counts of a window (a trial, a minute) are the difference of two copies. Beside the bins it
+counts of a window (a trial, a minute) are the difference of two snapshots. Beside the bins it
 keeps each block's total (:data:`BLOCK` bins), so a percentile reads the blocks and one block's
 bins, not all of them: the server's status asks for them once a second on the event loop the
-robot's datagrams wait on (100 000 bins summed took 0.9 ms there; the blocks, tens of us).
+robot's datagrams wait on (100 000 bins summed took 0.9 ms there; the blocks, tens of us). A
+window's snapshot (:class:`Snapshot`) keeps the block totals and the bins of the blocks that hold
+anything, so a window is made from the blocks that changed: the loopback marks one per trial on
+that same loop (the difference of two copies of all the bins took 2.3 to 2.8 ms there).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
 
 QS = (50.0, 99.0, 99.9)
 BLOCK = 1024  # bins per block of a Histogram
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A :class:`Histogram`'s counts at one moment (:meth:`Histogram.snapshot`): its number of
+    bins, values, block totals, and the bins of each block that held anything."""
+
+    bins_total: int
+    n: int
+    blocks: tuple[int, ...]
+    bins: dict[int, np.ndarray]
 
 
 def _key(q: float, unit: str) -> str:
@@ -67,13 +82,26 @@ class Histogram:
         self.n += int(np.sum(counts))
         self.blocks = np.add.reduceat(self.counts, np.arange(0, len(self.counts), BLOCK)).tolist()
 
-    def snapshot(self) -> np.ndarray:
-        return self.counts.copy()
+    def snapshot(self) -> "Snapshot":
+        """The counts now, to take a window from (:meth:`since`): the block totals, and the bins
+        of the blocks that hold anything (a block empty now has nothing to take away later)."""
+        bins = {b: self.counts[b * BLOCK:(b + 1) * BLOCK].copy() for b, c in enumerate(self.blocks) if c}
+        return Snapshot(len(self.counts), self.n, tuple(self.blocks), bins)
 
-    def since(self, snapshot: np.ndarray) -> "Histogram":
-        """The values added after ``snapshot`` (of :meth:`snapshot`) as a histogram."""
+    def since(self, snapshot: "Snapshot") -> "Histogram":
+        """The values added after ``snapshot`` (of :meth:`snapshot` of this histogram) as a
+        histogram; only the blocks added to since are read."""
+        if snapshot.bins_total != len(self.counts):
+            raise ValueError(f"a snapshot of {snapshot.bins_total} bins, not of this histogram's {len(self.counts)}")
         h = Histogram(len(self.counts), self.unit)
-        h.add_counts(self.counts - snapshot)
+        blocks = [now - then for now, then in zip(self.blocks, snapshot.blocks)]
+        for b, c in enumerate(blocks):
+            if c:
+                sl = slice(b * BLOCK, (b + 1) * BLOCK)
+                then = snapshot.bins.get(b)
+                h.counts[sl] = self.counts[sl] if then is None else self.counts[sl] - then
+        h.blocks = blocks
+        h.n = self.n - snapshot.n
         return h
 
     def percentiles(self, qs: Iterable[float] = QS) -> dict[str, float]:

@@ -53,3 +53,22 @@ def test_percentiles_read_through_the_block_totals_match_the_order_statistics_ac
         one.add(v)
     w = one.since(snap)
     assert w.percentiles((50, 100)) == {"p50_us": 3001.0, "p100_us": 70_001.0, "max_us": 70_001.0}
+
+
+def test_a_window_reads_only_the_blocks_added_to_and_equals_the_difference_of_all_the_bins():
+    rng = np.random.default_rng(7)
+    h = Histogram(100_000)
+    h.add_values(rng.integers(300, 1500, 5000))  # blocks 0 and 1 hold values at the snapshot
+    before = h.counts.copy()
+    snap = h.snapshot()
+    assert sorted(snap.bins) == [0, 1] and snap.n == 5000
+    later = np.concatenate([rng.integers(200, 1500, 3000), rng.integers(40_000, 41_000, 10), [250_000]])
+    h.add_values(later)  # block 1 again, and blocks empty at the snapshot (39, the overflow bin's)
+    w = h.since(snap)
+    assert np.array_equal(w.counts, h.counts - before) and w.n == len(later)
+    assert w.blocks == [int(c.sum()) for c in np.array_split(w.counts, range(1024, 100_000, 1024))]
+    clipped = np.clip(later, 0, 99_999)
+    for q in (1, 50, 99, 99.9):
+        assert w.percentiles((q,))[f"p{q:g}_us"] == np.percentile(clipped, q, method="inverted_cdf") + 1
+    with pytest.raises(ValueError, match="1000 bins"):
+        h.since(Histogram(1000).snapshot())
