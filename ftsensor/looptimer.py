@@ -57,6 +57,8 @@ class LoopTimer:
         self._due: list[tuple[float, int, Callable[..., None], tuple]] = []
         self._order = itertools.count()
         self._armed: float | None = None
+        self._spec = _Itimerspec()  # reused: the timer is armed about once per reply, at 1 kHz
+        self._spec_ref = ctypes.byref(self._spec)
         loop.add_reader(fd, self._fire)
 
     def call_at(self, when: float, callback: Callable[..., None], *args: Any) -> None:
@@ -67,11 +69,11 @@ class LoopTimer:
             self._arm(when)
 
     def _arm(self, when: float) -> None:
-        spec = _Itimerspec()
         when = max(when, 1e-9)  # 0 would disarm it
-        spec.it_value.tv_sec = int(when)
-        spec.it_value.tv_nsec = int((when - int(when)) * 1e9)
-        if self._c.timerfd_settime(self._fd, TFD_TIMER_ABSTIME, ctypes.byref(spec), None) != 0:
+        value = self._spec.it_value
+        value.tv_sec = int(when)
+        value.tv_nsec = int((when - int(when)) * 1e9)
+        if self._c.timerfd_settime(self._fd, TFD_TIMER_ABSTIME, self._spec_ref, None) != 0:
             err = ctypes.get_errno()
             raise OSError(err, f"timerfd_settime: {os.strerror(err)}")
         self._armed = when

@@ -5,13 +5,14 @@ as the device would, so a real sensor can take its place with no change to the d
 in a thread of its own (:meth:`~SimulatedSensor.start`), or, on a bus with a file descriptor
 (:class:`~ftsensor.selectable.SelectableVirtualBus`), on an event loop
 (:meth:`~SimulatedSensor.serve_on`): no thread then waits for the interpreter, which matters in
-a process that also runs the RSI server and the emulated robot (the emulated lab). The true wrench comes from ``wrench()`` (N, N m) at the instant the gauges are
-sampled; it becomes gauge counts through the inverse of a realistic, non-diagonal
-calibration matrix, plus per-gauge offset and noise, rounded to 16 bits and saturated at the
-ends. Timing: each reply leaves after the configured turnaround time plus the bit time of the
-request and reply frames at the configured bitrate (python-can's virtual bus itself has no
-bit timing); each reply frame is stamped with that instant. Faults can be injected: dropped
-replies, late replies, status error bits, a stuck gauge.
+a process that also runs the RSI server and the emulated robot (the emulated lab). The true
+wrench comes from ``wrench()`` (N, N m) at the instant the gauges are sampled; it becomes gauge
+counts through the inverse of a realistic, non-diagonal calibration matrix, plus per-gauge
+offset and noise, rounded to 16 bits and saturated at the ends. Timing: each reply leaves after
+the configured turnaround time plus the bit time of the request and reply frames at the
+configured bitrate (python-can's virtual bus itself has no bit timing); each reply frame is
+stamped with that instant. Faults can be injected: dropped replies, late replies, status error
+bits, a stuck gauge.
 
 Defaults model a 330 N / 30 N m sensor (the paper used a SCHUNK FTS 330/30) at 1 Mbit/s.
 """
