@@ -110,12 +110,17 @@ def summarize_trial(trial: int, rec: TrialRecord, z0: float, dt: float, cycles: 
 
 
 def multi_axis_result(trial: int, rec: MultiAxisRecord, loop: MultiAxisLoop, learned: bool, reason: str | None,
-                      invalid_force_samples: int = 0, reference: MultiAxisReference | None = None) -> TrialResult:
-    """The figures of one multi-axis trial: :class:`TrialResult` with the scalar figures over all
+                      invalid_force_samples: int = 0, reference: MultiAxisReference | None = None
+                      ) -> Generator[None, None, TrialResult]:
+    """The figures of one multi-axis trial, in three parts (tracking; the NPC's and the contact's;
+    against the reference), 0.5 to 0.85 ms each on the server's loop with three axes, where at
+    once they took 1.6 to 1.8 ms after a reply: :class:`TrialResult` with the scalar figures over all
     axes (``e_rms_rel``) or over the translations (m, N; energy over all axes, J), and per axis."""
     axes, c = rec.axes, rec.cycles_done
     trans = np.array([not is_rotation(a) for a in axes])
     moved, e_max = rec.moved(), (rec.e_max() if c else np.full(len(axes), math.nan))
+    e_rms_rel, e_rms_rel_axes = rec.e_rms_rel(), rec.e_rms_rel_axes()
+    yield
     f_max, energy = rec.npc_max_force(), rec.npc_energy(loop.dt)
     per_axis: dict[str, dict[str, float]] = {
         a: {"e_max": float(e_max[j]), "npc_max_force": float(f_max[j]), "npc_energy_j": float(energy[j]),
@@ -129,12 +134,13 @@ def multi_axis_result(trial: int, rec: MultiAxisRecord, loop: MultiAxisLoop, lea
         iz = axes.index("z")
         onset = contact_onset(rec.t_step[: rec.steps_done], rec.force_meas[: rec.steps_done, iz],
                               float(rec.force_start[iz]))
-    result = TrialResult(trial, rec.e_rms_rel(), first(e_max), first(f_max), float(np.sum(energy)), dev, completed,
+    result = TrialResult(trial, e_rms_rel, first(e_max), first(f_max), float(np.sum(energy)), dev, completed,
                          learned, stable, invalid_force_samples=invalid_force_samples, reason=reason,
                          simulated_s=rec.steps_done * loop.dt, commands_clipped=rec.command_clipped,
                          nonfinite_measurements=rec.faults, contact_onset_s=onset,
-                         e_rms_rel_axes=rec.e_rms_rel_axes(), axes=per_axis)
+                         e_rms_rel_axes=e_rms_rel_axes, axes=per_axis)
     if reference is not None and c:
+        yield
         idx = np.clip(np.arange(c) * rec.every, 0, max(rec.steps_done - 1, 0))
         f = reference.rms_against(rec.z_meas[:c], rec.force_ad[idx])
         for j, a in enumerate(axes):
@@ -452,7 +458,7 @@ class TrialDriver:
         learned = learned and loop.learnable(rec)  # type: ignore[arg-type]
         if isinstance(loop, MultiAxisLoop):
             assert isinstance(rec, MultiAxisRecord)
-            result = multi_axis_result(trial, rec, loop, learned, reason, invalid, self.multi_reference)
+            result = yield from multi_axis_result(trial, rec, loop, learned, reason, invalid, self.multi_reference)
         else:
             assert isinstance(rec, TrialRecord)
             result = summarize_trial(trial, rec, self.z0, loop.dt, loop.cycles, learned, reason, invalid,

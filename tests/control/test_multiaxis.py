@@ -231,3 +231,37 @@ def test_a_cycle_s_record_rows_are_written_after_its_command_and_none_is_lost():
     assert np.isnan(b.z_command[20:22]).all()  # the two cycles no datagram came for: no command
     np.testing.assert_array_equal(b.z_cycle[20:22], b.z[[20 * every, 21 * every]])  # theirs from the steps
     assert (b.force_meas[: 60 * every] != 0.0).all()  # every step's force is in
+
+
+def test_a_multi_axis_trial_closes_in_parts_one_axis_or_one_group_of_figures_each_as_at_once():
+    """The server runs a trial's closing one part after each reply: each axis' Eq. 1, then the
+    result in parts of its own (tracking; NPC and contact; against the reference). Part by part,
+    the result and the learned commands are those of the closing run at once, and no observer
+    sees the result before its last part."""
+    from rthshil.control.multiaxis import MultiAxisLoop
+    from rthshil.control.trials import TrialDriver
+
+    sc = apply_overrides(load_multi_axis_scenario("kist-table1-3d"), {"excitation.duration_s": 0.4})
+    ref = multi_axis_reference(sc)
+    drivers = [TrialDriver(MultiAxisLoop(sc), 2, settle_cycles=2, return_cycles=5, reference=ref) for _ in range(2)]
+    rng = np.random.default_rng(3)
+    forces = [[(sc.static_interface_force_n + rng.normal(0.0, 1.0, sc.n)).tolist()
+               for _ in range(sc.solver.command_every)] for _ in range(sc.trial_cycles + 1)]
+    for d in drivers:
+        k = 0
+        while d.phase == "settle" or d.phase == "trial":
+            zm = d.z0 + 1e-4 * np.sin(0.05 * k)
+            d.cycle(zm, forces[min(k, len(forces) - 1)] if d.wants_forces else ())
+            k += d.phase == "trial"
+    parts, at_once = drivers
+    n = 0
+    while parts.results_made == []:
+        parts.finish_part()
+        n += 1
+        assert n < 20
+    assert n == 1 + len(sc.axes) + 3  # the close, Eq. 1 per axis, then the result in three parts
+    a, b = parts.results[0].as_dict(), at_once.results[0].as_dict()
+    assert a == b and a["z_meas_vs_ref_rms_m"] is not None and set(a["e_rms_rel_axes"]) == {"x", "y", "z"}
+    for ia, ib in zip(parts.loop.ilc, at_once.loop.ilc):
+        assert ia.trials_learned == 1 and np.abs(ia.delta).max() > 0.0
+        np.testing.assert_array_equal(ia.delta, ib.delta)

@@ -74,7 +74,8 @@ def test_a_dead_sensor_spoils_the_trial_and_it_runs_again():
 
 def test_a_trial_s_end_is_closed_in_parts_one_after_each_reply_and_learns_as_at_once():
     """The cycle that ends a trial returns its command; then each reply closes one part: the close,
-    Eq. 1 on x, on y, on z, the result. What it learns is what a closing all at once learns."""
+    Eq. 1 on x, on y, on z, the result (its tracking figures, then the NPC's and the contact's; a
+    run with a reference has a third part). What it learns is what a closing all at once learns."""
     sensor = Sensor()
     parted, whole = task_of(sensor), task_of(sensor)
     for task in (parted, whole):
@@ -91,7 +92,7 @@ def test_a_trial_s_end_is_closed_in_parts_one_after_each_reply_and_learns_as_at_
         made.append(len(parted.results_made))
         summarised.append(len(parted.summary()["trials"]))
     assert learned == [[0, 0, 0], [0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1], [1, 1, 1], [1, 1, 1]]
-    assert made == [0, 0, 0, 0, 0, 1, 1]
+    assert made == [0, 0, 0, 0, 0, 0, 1]
     assert summarised == made
     assert parted.summary()["trials"] == [r.as_dict() for r in parted.results]
     assert len(whole.results) == 1 and [i.trials_learned for i in whole.loop.ilc] == [1, 1, 1]  # at once
