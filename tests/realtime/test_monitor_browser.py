@@ -132,7 +132,9 @@ def test_the_replay_page_moves_its_charts_with_the_slider(browser, tmp_path, tab
 
 
 def test_a_multi_axis_run_shows_every_axis(browser, tmp_path):
-    run = MonitoredLoopback(tmp_path, "--scenario", "kist-table1-3d", "--trials", "1")
+    # two trials: a loopback may run as many spoiled trials again as it has trials, and beside the
+    # suite and a 3-D loopback one trial's allowance ran out (the force 150 ms stale, twice)
+    run = MonitoredLoopback(tmp_path, "--scenario", "kist-table1-3d", "--trials", "2")
     try:
         page, errors = _page(browser, run.url)
         page.wait_for_function("() => { const c = window.rthshilMonitor.axisCharts(); return c.x && c.y && c.z && "

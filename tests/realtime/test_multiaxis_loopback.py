@@ -15,11 +15,17 @@ from rthshil.lab.loopback import loopback_transfer
 from rthshil.lab.multiloopback import run_multi_axis_loopback
 from rthshil.model.multiscenario import load_multi_axis_scenario
 from rthshil.model.period import DEFAULT_PERIOD
+from rthshil.rsi.settings import TrialHealth
 from rthshil.studies.multivirtual import run_multi_axis_campaign
 
 from ..helpers.roomy import ROOMY_HEALTH, roomy_force
 
 ROOMY = {"health": ROOMY_HEALTH, "force": roomy_force(), "timeout": 2500}  # a loaded host: room, not a fault
+# a trial held against virtual's on an earthquake record: one the host starved of its cycles (the
+# loopback's own rule on late cycles) is run again, not compared. Beside two CPU hogs, runs with
+# 168 to 332 late packets were 5 % to 210 % off virtual's, runs with at most 118 within 0.7 % even
+# with 78 % of their steps' force samples stale (the staleness rule stays roomy)
+FAITHFUL = {"health": TrialHealth(max_stale_force_share=1.0), "force": roomy_force(), "timeout": 2500}
 
 
 @pytest.fixture(scope="module")
@@ -72,8 +78,9 @@ def test_marths_over_rsi_turns_the_flange_as_virtual_does():
     sc = apply_overrides(load_multi_axis_scenario("marths-elcentro"),
                          {"excitation.duration_s": 7.0, "ilc.enabled": False})
     transfer = loopback_transfer(sc, "kr16", None, None, DEFAULT_PERIOD)
-    loop = asyncio.run(run_multi_axis_loopback(sc, transfer, 1, DEFAULT_PERIOD, **ROOMY))
+    loop = asyncio.run(run_multi_axis_loopback(sc, transfer, 1, DEFAULT_PERIOD, **FAITHFUL))
     virtual = run_multi_axis_campaign(sc, transfer, 1, with_reference=False)
+    assert loop.campaign.fault is None, loop.campaign.fault
     (first,) = [t for t in loop.campaign.trials if not t.repeated]
     assert first.stable
     for axis in ("x", "b"):
