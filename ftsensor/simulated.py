@@ -174,6 +174,17 @@ class SimulatedSensor:
         self._loop, self._fd = loop, fd
         loop.add_reader(fd, self._on_request)
 
+    def serve(self, loop: asyncio.AbstractEventLoop) -> str:
+        """Answer from ``loop`` when the bus has a file descriptor (SocketCAN, a
+        :class:`~ftsensor.selectable.SelectableVirtualBus`), else from a thread of its own; says
+        which (``"loop"`` or ``"thread"``). :meth:`stop` ends either."""
+        try:
+            self.serve_on(loop)
+        except NotImplementedError:  # python-can's bus without one (BusABC.fileno)
+            self.start()
+            return "thread"
+        return "loop"
+
     def _on_request(self) -> None:
         while (msg := self.bus.recv(0)) is not None:
             reply = self._reply_to(msg)

@@ -87,16 +87,24 @@ async def _run(args: argparse.Namespace) -> dict:
         import can
 
         from ftsensor import SimulatedSensor
+        from ftsensor.selectable import SelectableVirtualBus
 
         iface, _, channel = args.can.partition(":")
         try:
-            bus = can.Bus(interface=iface, channel=channel)
+            # python-can's virtual bus as the selectable one (the same channels), so that the
+            # sensor answers from this loop as it does on SocketCAN
+            bus = SelectableVirtualBus(channel) if iface == "virtual" else can.Bus(interface=iface, channel=channel)
         except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
             raise ConfigError(f"--can {args.can}: no such CAN bus here ({exc or type(exc).__name__}); "
                               "python-can's virtual bus is --can virtual:NAME") from None
         sensor = SimulatedSensor(bus, args.sensor_base_id, wrench=emu.wrench)
-        sensor.start()
     loop = asyncio.get_running_loop()
+    if sensor is not None:
+        # on the emulator's loop where the bus has a file descriptor: no thread then waits for the
+        # interpreter while the emulator's cycles run (replies were up to ms late in one process)
+        served = sensor.serve(loop)
+        print(f"rsi-emulator: simulated sensor {args.sensor_base_id:#x} on {args.can}, served from its {served}",
+              file=sys.stderr)
     task = asyncio.current_task()
     for sig in (signal.SIGINT, signal.SIGTERM):
         try:
