@@ -1,7 +1,7 @@
 """rsi-emulator --can: the simulated sensor reads the emulated cell and answers from the emulator's loop."""
 
-import argparse
 import asyncio
+import json
 import threading
 
 import can
@@ -13,18 +13,22 @@ from rsi_emulator import cli
 from rthshil.model.scenario import load_scenario
 
 
-async def test_the_emulator_s_sensor_answers_from_its_loop_with_the_cell_s_force(capsys):
-    """The emulator CLI on python-can's virtual bus: a driver in this process reads the specimen's
-    weight at rest through it (the cell's force at the start pose), and no sensor thread runs."""
-    args = cli.build_parser().parse_args(["--can", "virtual:emu-cli-sensor", "--duration", "30",
-                                          "--server", "127.0.0.1:9", "--timeout", "10000"])  # nobody answers: the cell at rest
-    run = asyncio.create_task(cli._run(args))
+async def test_the_emulator_s_sensor_answers_from_its_loop_with_the_cell_s_force(tmp_path, capsys):
+    """The emulator CLI (in a thread of this process, so that python-can's virtual bus reaches it)
+    on the virtual bus: a driver here reads the specimen's weight at rest through it (the cell's
+    force at the start pose), and no sensor thread runs beside the emulator's."""
+    out = tmp_path / "emulator.json"
+    argv = ["--can", "virtual:emu-cli-sensor", "--duration", "2", "--server", "127.0.0.1:9",  # nobody answers:
+            "--timeout", "10000", "--json", str(out)]  # the cell at rest
+    emulator = threading.Thread(target=lambda: codes.append(cli.main(argv)), name="emulator")
+    codes: list[int] = []
     bus = can.Bus(interface="virtual", channel="emu-cli-sensor")
     driver = FTSensor(bus)
+    emulator.start()
     try:
-        await asyncio.sleep(0.2)
-        assert not run.done()
-        assert not [t for t in threading.enumerate() if t.name.startswith("sim-ft-")]
+        await asyncio.sleep(0.3)
+        assert emulator.is_alive()
+        assert [t.name for t in threading.enumerate() if t.name.startswith("sim-ft-")] == []
         await driver.start()
         await asyncio.sleep(0.3)
         sample = driver.latest
@@ -35,13 +39,12 @@ async def test_the_emulator_s_sensor_answers_from_its_loop_with_the_cell_s_force
         loaded, empty = (driver.to_wrench(ref.gauges_for((0.0, 0.0, f, 0.0, 0.0, 0.0))) for f in (weight, 0.0))
         assert loaded[2] - empty[2] == pytest.approx(weight, rel=0.05)
         np.testing.assert_allclose(sample.wrench, loaded, atol=0.2)  # the noise: 2 counts per gauge
-        assert "served from its loop" in capsys.readouterr().err
     finally:
         await driver.stop()
-        run.cancel()
-        summary = await run
+        await asyncio.to_thread(emulator.join, 10.0)
         bus.shutdown()
-    assert summary["stop"] == "interrupted (RSI_OFF)"
+    assert codes == [0] and "served from its loop" in capsys.readouterr().err
+    assert json.loads(out.read_text())["stop"] == "RSI_OFF (duration reached)"
 
 
 def test_a_bus_without_a_descriptor_is_served_from_a_thread():
