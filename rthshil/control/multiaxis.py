@@ -74,6 +74,10 @@ class MultiAxisLoop:
         self.trial = 0
         self._open = False
         self._unwritten: tuple | None = None  # the last cycle's record rows, until write_record()
+        self._advanced: tuple | None = None  # the next cycle's steps, integrated ahead (advance())
+        # advances a cycle took whole, took in part (its forces differed from a step on), integrated
+        # again from the first step, and undone (no cycle came)
+        self.ahead_counts = {"taken": 0, "partly": 0, "redone": 0, "undone": 0}
         self._observes = len(self.numerical.observed) > 0
         self.record = self._new_record()
 
@@ -121,6 +125,7 @@ class MultiAxisLoop:
     def start_trial(self, z_meas: np.ndarray | None = None) -> None:
         """Reset the substructure and the controllers; ``z_meas``: where the robot is seen at the
         start (default ``z0``)."""
+        self._undo()
         self.numerical.reset()
         self.npc.reset()
         for comp in self.compensators:
@@ -136,6 +141,82 @@ class MultiAxisLoop:
         self._delta = self.record.delta_ilc.tolist()  # dILC per cycle as floats
         self._open = True
 
+    def advance(self, forces: list) -> None:
+        """Integrate the next cycle's steps over ``forces`` (lists of floats, one per step) before
+        its measurement comes: the server does it while it waits for the robot's datagram, so that
+        only the command is left when it comes. :meth:`cycle` takes these steps as far as its own
+        forces are the same, the same arithmetic in the same order (bit for bit), goes back to the
+        state before the first that differs and integrates its own from there. An advance that no
+        cycle takes is undone by the next advance, the trial's end or its start."""
+        self._undo()
+        if not self._open or self.record.cycles_done == 0 or self.record.cycles_done >= self.cycles:
+            return  # the first cycle integrates nothing; after the last there is nothing to integrate
+        saves: list[tuple] = []  # the state before each step
+        i0 = self.record.steps_done
+        i, flat, f_ad = self._integrate(forces, self._force_ad, i0, [], saves)
+        if saves:  # none at the trial's last step
+            self._advanced = (list(forces), saves, i0, i, flat, f_ad)
+
+    def _undo(self) -> None:
+        if self._advanced is not None:
+            self._back_to(self._advanced[1][0])
+            self._advanced = None
+            self.ahead_counts["undone"] += 1
+
+    def _back_to(self, save: tuple) -> None:
+        self.numerical.restore(save[0])
+        self.npc.restore(save[1])
+
+    def _integrate(self, forces, f_ad: list[float], i: int, flat: list[float],
+                   saves: list[tuple] | None = None) -> tuple[int, list[float], list[float]]:
+        """The steps over ``forces`` from the state now, from step ``i`` with the last F'ad
+        ``f_ad``: (the step after the last, ``flat`` with the steps' record rows added, the last
+        F'ad). The record is not touched. ``saves``: the state before each step is added to it
+        (substructure, observers, F'ad, the length of ``flat``)."""
+        num, npc = self.numerical, self.npc
+        zdm = self._zdot_meas
+        # per step in floats (a few axes: numpy's per-call cost would be most of it); the record's
+        # rows (z, z', F', Fd, F'ad per step) go into one flat list, written once per cycle
+        last = len(self.record.t_step)
+        for f in forces:
+            if num.k >= last:
+                break  # a late final cycle: no steps beyond the trial
+            if not isinstance(f, list):
+                f = f.tolist() if isinstance(f, np.ndarray) else list(f)
+            if saves is not None:
+                saves.append((num.save(), npc.save(), f_ad, len(flat)))
+            z, zdot = num.values()
+            fd, f_ad = npc.step(zdot, zdm, f, f_ad)
+            flat += z
+            flat += zdot
+            flat += f
+            flat += fd
+            flat += f_ad
+            num.step(f_ad)
+            i += 1
+        return i, flat, f_ad
+
+    def _steps(self, forces) -> tuple[int, int, list[float], list[float]]:
+        """The cycle's steps: those integrated ahead as far as their forces are ``forces``', the
+        rest now. (first step, step after the last, their record rows, the last F'ad)."""
+        adv, i0 = self._advanced, self.record.steps_done
+        if adv is None:
+            return (i0, *self._integrate(forces, self._force_ad, i0, []))
+        self._advanced = None
+        ahead, saves, _, i, flat, f_ad = adv
+        j = min(_same_prefix(ahead, forces), len(saves))
+        counts = self.ahead_counts
+        if j == len(saves):  # every step integrated ahead is the cycle's
+            counts["taken" if j == len(forces) else "partly"] += 1
+        else:
+            counts["partly" if j else "redone"] += 1
+            save = saves[j]
+            self._back_to(save)
+            i, flat, f_ad = i0 + j, flat[: save[3]], save[2]
+        if j < len(forces):
+            i, flat, f_ad = self._integrate(forces[j:], f_ad, i, flat)
+        return i0, i, flat, f_ad
+
     def cycle(self, z_meas: np.ndarray, forces) -> np.ndarray:
         """One command cycle: integrate over ``forces`` (one vector per step), return zad per axis."""
         if not self._open:
@@ -146,28 +227,8 @@ class MultiAxisLoop:
         if k >= self.cycles:
             raise RuntimeError("the trial is over: end_trial() and start_trial()")
         zm = z_meas.tolist() if isinstance(z_meas, np.ndarray) else [float(v) for v in z_meas]
-        num, npc = self.numerical, self.npc
-        zdm = self._zdot_meas
-        f_ad = self._force_ad
-        i0 = i = rec.steps_done
-        # per step in floats (a few axes: numpy's per-call cost would be most of it); the record's
-        # rows (z, z', F', Fd, F'ad per step) go into one flat list, written once per cycle
-        flat: list[float] = []
-        last = len(rec.t_step)
-        for f in forces:
-            if num.k >= last:
-                break  # a late final cycle: no steps beyond the trial
-            if not isinstance(f, list):
-                f = f.tolist() if isinstance(f, np.ndarray) else list(f)
-            z, zdot = num.values()
-            fd, f_ad = npc.step(zdot, zdm, f, f_ad)
-            flat += z
-            flat += zdot
-            flat += f
-            flat += fd
-            flat += f_ad
-            num.step(f_ad)
-            i += 1
+        num = self.numerical
+        i0, i, flat, f_ad = self._steps(forces)
         steps = i - i0
         rec.steps_done = i
         self._force_ad = f_ad
@@ -247,6 +308,7 @@ class MultiAxisLoop:
         """:meth:`end_trial` in parts: the close, then each axis' learning (the coupled learning's
         error a part before them), for a caller that runs one part between two of the robot's
         cycles (:meth:`~rthshil.control.trials.TrialDriver.finish_part`)."""
+        self._undo()
         self.write_record()
         rec = self.record
         self._open = False
@@ -292,7 +354,21 @@ class MultiAxisLoop:
 
     def abort_trial(self) -> MultiAxisRecord:
         """Close the trial without learning from it."""
+        self._undo()
         self.write_record()
         self._open = False
         self.trial += 1
         return self.record
+
+
+def _same_prefix(ahead: list, forces) -> int:
+    """How many steps from the first have the same force in ``ahead`` (an advance's lists) and
+    ``forces`` (the server passes the same objects again: compared by identity first)."""
+    if not isinstance(forces, list):
+        return 0
+    j = 0
+    for x, y in zip(ahead, forces):
+        if not (x is y or (type(x) is list and type(y) is list and x == y)):
+            break
+        j += 1
+    return j

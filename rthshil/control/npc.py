@@ -141,6 +141,13 @@ class PassivityBank:
         self.p_total = [0.0] * self.n
         self.guard_hits = [0] * self.n
 
+    def save(self) -> tuple[list[float], list[float], list[int]]:
+        """The observers' state now (filtered powers, guard counts), for :meth:`restore`."""
+        return self.p_error.copy(), self.p_total.copy(), self.guard_hits.copy()
+
+    def restore(self, saved: tuple[list[float], list[float], list[int]]) -> None:
+        self.p_error, self.p_total, self.guard_hits = (x.copy() for x in saved)
+
     def step(self, zdot: Sequence[float], zdot_meas: Sequence[float], force_meas: Sequence[float],
              force_ad: Sequence[float]) -> tuple[list[float], list[float]]:
         """``(Fd, F'ad)`` per axis for this step (:meth:`PassivityController.step` on each)."""

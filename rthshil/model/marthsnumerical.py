@@ -101,6 +101,15 @@ class FrameSubstructure:
         """Floors 2 and 3 (m): what the benchmark's J8 and J10 judge."""
         return self.stepper.u[self._floors]
 
+    def save(self) -> tuple:
+        """The state now, for :meth:`restore` (the stepper makes new arrays each step: no copy)."""
+        st = self.stepper
+        return self.k, st.u, st.v, st.a
+
+    def restore(self, saved: tuple) -> None:
+        st = self.stepper
+        self.k, st.u, st.v, st.a = saved
+
     def step(self, force_ad: Sequence[float] | np.ndarray) -> None:
         k = self.k
         if k >= self._steps:

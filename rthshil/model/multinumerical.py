@@ -146,6 +146,15 @@ class MultiNumericalSubstructure:
         """What a run records beside the interface: nothing for the interface body."""
         return np.zeros(0)
 
+    def save(self) -> tuple:
+        """The state now, to go back to (:meth:`restore`): the step, and the forced state."""
+        return self.k, self._cur, self._heads[self._cur].copy()
+
+    def restore(self, saved: tuple) -> None:
+        self.k, self._cur, head = saved
+        self._heads[self._cur][:] = head
+        self._state_k = -1
+
     def step(self, force_ad: Sequence[float] | np.ndarray) -> None:
         """Advance one step with the interface forces ``force_ad`` (N, N m) held over it."""
         k = self.k
@@ -178,6 +187,14 @@ class MultiNumerical(Protocol):
     def observed(self) -> np.ndarray: ...
 
     def step(self, force_ad: Sequence[float] | np.ndarray) -> None: ...
+
+    def save(self) -> tuple:
+        """The state now (the step, what the next steps start from), for :meth:`restore`."""
+        ...
+
+    def restore(self, saved: tuple) -> None:
+        """Back to the state :meth:`save` returned (the loop's steps integrated ahead, undone)."""
+        ...
 
 
 def make_multi_numerical(scenario: MultiAxisScenario, method: str | None = None) -> MultiNumerical:

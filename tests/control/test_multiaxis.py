@@ -265,3 +265,58 @@ def test_a_multi_axis_trial_closes_in_parts_one_axis_or_one_group_of_figures_eac
     for ia, ib in zip(parts.loop.ilc, at_once.loop.ilc):
         assert ia.trials_learned == 1 and np.abs(ia.delta).max() > 0.0
         np.testing.assert_array_equal(ia.delta, ib.delta)
+
+
+@pytest.mark.parametrize("name", ["kist-table1-3d", "marths-elcentro"])
+def test_steps_integrated_ahead_are_the_steps_of_the_cycle_bit_for_bit_and_undone_when_their_forces_differ(name):
+    """The server integrates a cycle's steps before its datagram comes (``advance``) and the cycle
+    takes them as far as its forces are the same. Against a loop that never advances: advancing
+    with the cycle's forces, with forces that differ from the first step or from the third on
+    (the cycle goes back to the state before it and integrates its own), before a cycle that
+    catches up a missed one, or before a trial's end, the records are the same bit for bit."""
+    from rthshil.control.multiaxis import MultiAxisLoop
+
+    sc = apply_overrides(load_multi_axis_scenario(name), {"excitation.duration_s": 0.6})
+    rng = np.random.default_rng(11)
+    cycles = sc.trial_cycles + 1
+    forces = [[(sc.static_interface_force_n + rng.normal(0.0, 2.0, sc.n)).tolist()
+               for _ in range(sc.solver.command_every)] for _ in range(cycles)]
+    wrong = [[[v + 1.0 for v in f] for f in fs] for fs in forces]
+    late = [fs[:2] + ws[2:] for fs, ws in zip(forces, wrong)]  # the same for two steps, then not
+    z = [(sc.z0 + 1e-4 * np.sin(0.07 * k + np.arange(sc.n))).tolist() for k in range(cycles)]
+
+    def run(how: str) -> tuple[list, dict]:
+        loop = MultiAxisLoop(sc)
+        out = []
+        for trial, end in ((0, cycles), (1, cycles // 2)):  # the second trial aborted half-way
+            loop.start_trial()
+            k = 0
+            while k < end:
+                fk = (forces[k] + forces[k + 1] if k == 7 else forces[k]) if k else []  # 7: a missed cycle caught up
+                ahead = {"right": forces, "wrong": wrong, "late": late}.get(how)
+                if how == "mixed":
+                    ahead = (forces, wrong, late)[k % 3]
+                if ahead is not None:
+                    loop.advance(ahead[k])
+                out.append(loop.cycle(z[k], fk).tolist())
+                k += 2 if k == 7 else 1
+            if how != "plain":
+                loop.advance(forces[k % cycles])  # ahead of a cycle that never comes: undone
+            rec = loop.end_trial() if trial == 0 else loop.abort_trial()
+            loop.write_record()
+            out += [rec.z.tolist(), rec.force_ad.tolist(), rec.z_meas.tolist(), loop.npc.p_error,
+                    loop.npc.guard_hits, [i.delta.tolist() for i in loop.ilc]]
+        return out, loop.ahead_counts
+
+    plain, none = run("plain")
+    assert none == {"taken": 0, "partly": 0, "redone": 0, "undone": 0}
+    n = (cycles - 2) + (cycles // 2 - 2)  # cycles advanced: not the first, not the one caught up
+    for how, counts in [("right", {"partly": 2, "redone": 0}),  # caught up: 4 of its 8 steps ahead
+                        ("wrong", {"taken": 0, "partly": 0}),
+                        ("late", {"taken": 0, "redone": 0})]:
+        got, seen = run(how)
+        assert repr(got) == repr(plain), how  # every float to its last bit (and NaN where plain has NaN)
+        assert {key: seen[key] for key in counts} == counts, (how, seen)
+        assert seen["taken"] + seen["partly"] + seen["redone"] == n and seen["undone"] == 1, (how, seen)
+    assert repr(run("mixed")[0]) == repr(plain)
+    assert np.abs(np.array(plain[cycles - 2])).max() > 0.0  # it did move
