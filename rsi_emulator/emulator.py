@@ -1,6 +1,8 @@
 """The RSI client emulator on asyncio: the KR C4 side of the link, in software.
 
-Every cycle (4 ms ``#IPO_FAST`` or 12 ms ``#IPO``), on absolute deadlines (no drift):
+Every cycle (4 ms ``#IPO_FAST`` or 12 ms ``#IPO``), on absolute deadlines (no drift), woken by a
+``timerfd`` on the event loop (:class:`ftsensor.looptimer.LoopTimer`: tens of microseconds late,
+where asyncio's own timers wake up to a millisecond late):
 
 1. the reply that arrived for the datagram sent a cycle ago, if its IPOC matches, goes to the
    controller model (:class:`~rsi_emulator.controller.RsiController`); none is a late packet;
@@ -33,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ftsensor.looptimer import LoopTimer
 from rthshil.base.stats import Histogram
 from rthshil.model.multiscenario import MultiAxisScenario
 from rthshil.model.period import DEFAULT_PERIOD, CommandPeriod
@@ -75,7 +78,7 @@ class EmulatorSettings:
     axismon: AxisCorrMon = field(default_factory=AxisCorrMon)
     seed: int = 1
     status_every_s: float = 1.0
-    precise_timing: bool = False  # spin the last 1.5 ms to each deadline (asyncio sleeps wake up to 1 ms late)
+    precise_timing: bool = False  # spin the last 1.5 ms to each deadline (the loop's timer wakes tens of us late)
     stall_s: float = 0.0  # every stall_every_s the controller stalls this long (then catches up its deadlines)
     # SEND values of a program running in RSI_MOVECORR that the models do not make (a driver that
     # scales by the override must not read 0 %): user tags of the SEND part, by tag
@@ -255,6 +258,9 @@ class Emulator(asyncio.DatagramProtocol):
         loop = asyncio.get_running_loop()
         s = self.settings
         self.transport, _ = await loop.create_datagram_endpoint(lambda: self, remote_addr=server or s.server)
+        # the controller's tick: a timerfd on the loop, microseconds (asyncio's own timers wake when
+        # epoll's millisecond timeout ends: up to 1 ms after the deadline, each cycle differently)
+        timer = LoopTimer(loop)
         self.t_mono0 = time.monotonic()
         next_status = s.status_every_s
         k = 0
@@ -276,11 +282,15 @@ class Emulator(asyncio.DatagramProtocol):
                         await asyncio.sleep(delay - 1.5e-3)
                     while time.monotonic() < deadline:
                         pass
+                elif delay > 0:
+                    tick = loop.create_future()
+                    timer.call_at(deadline, _wake, tick)
+                    await tick
                 else:
-                    # late or not, let the loop run first: a controller behind its deadlines that
-                    # caught up without yielding kept the server in its process from answering
-                    # (every datagram of the burst late) and stalled it for the whole burst
-                    await asyncio.sleep(delay if delay > 0 else 0)
+                    # late, let the loop run first: a controller behind its deadlines that caught
+                    # up without yielding kept the server in its process from answering (every
+                    # datagram of the burst late) and stalled it for the whole burst
+                    await asyncio.sleep(0)
                 # 1. the reply to the datagram of the previous cycle (taken when it came, or now)
                 if self._ahead_error is not None:
                     raise self._ahead_error
@@ -310,7 +320,7 @@ class Emulator(asyncio.DatagramProtocol):
                 data = self.build(ipoc, t, correction)
                 self._awaited = (ipoc, (k + 1) * self.send_period_s)
                 if s.jitter_s > 0:
-                    loop.call_later(self.rng.uniform(0.0, s.jitter_s), self._send, data)
+                    timer.call_at(time.monotonic() + self.rng.uniform(0.0, s.jitter_s), self._send, data)
                 else:
                     self._send(data)
                 self._sent_at(time.monotonic())
@@ -333,6 +343,7 @@ class Emulator(asyncio.DatagramProtocol):
             if self.status_stream is not None:
                 print(f"rsi-emulator: {stop.message}", file=self.status_stream, flush=True)
         finally:
+            timer.close()
             if self.transport is not None:
                 self.transport.close()
         return self.summary()
@@ -406,3 +417,8 @@ class Emulator(asyncio.DatagramProtocol):
         if frame.tool_mass_kg:
             w = [a + b for a, b in zip(w, frame.weight_wrench(r_bs).tolist())]
         return tuple(w)
+
+
+def _wake(tick: asyncio.Future) -> None:
+    if not tick.done():  # cancelled: the run was stopped while it waited
+        tick.set_result(None)
