@@ -328,6 +328,13 @@ class TrialDriver:
         """Force samples of this trial that were stale or invalid (they reach the result)."""
         self._invalid += n
 
+    def advance(self, forces: list) -> None:
+        """The next trial cycle's steps integrated ahead of it over ``forces``
+        (:meth:`~rthshil.control.multiaxis.MultiAxisLoop.advance`; the one-axis loop integrates at
+        its cycle). Nothing outside a trial that integrates."""
+        if self.phase == "trial" and self.wants_forces and isinstance(self.loop, MultiAxisLoop):
+            self.loop.advance(forces)
+
     def cycle(self, position_m: float, forces: Sequence[float] = (), cycles: int = 1, ready: bool = True) -> float:
         """One command cycle: the measured position (m, any frame), the force samples of the
         steps since the last cycle, the cycles since the last call. Returns the command (m,

@@ -70,6 +70,7 @@ class ForceSteps:
         self.age = Histogram(100_000)  # age (us) of the force sample each step used (last bin: >= 100 ms)
         self.turn = SensorTurn(channel, always=isinstance(channel, AxesForceChannel))  # updated from each RIst
         self._forces: list = []
+        self._ahead: tuple | None = None  # what ahead() worked out for the next datagram
 
     def ready(self, t_arrival: float) -> bool:
         """The sensor delivers: a valid sample no older than ``stale_after_s`` at ``t_arrival``."""
@@ -79,14 +80,14 @@ class ForceSteps:
     def samples(self, cycles: int, t_arrival: float) -> tuple[list, int]:
         """The forces of the ``cycles`` command periods before ``t_arrival`` (a list reused by the
         next call), and how many of them were stale. A step with no valid sample holds the last
-        force; the wrenches found are mapped in one call (:meth:`ForceChannel.forces`)."""
+        force; the wrenches found are mapped in one call (:meth:`ForceChannel.forces`), unless
+        :meth:`ahead` mapped the same samples at the same orientation: its forces are taken."""
         n = cycles * self.per_cycle
         forces = self._forces
         forces.clear()
         fc, dt = self.channel, self.dt
         invalid = 0
-        wrenches: list = []
-        found: list[int] = []  # per step: its wrench's index, or -1 (the last force held)
+        picked: list = []
         for i in range(n):
             t_i = t_arrival - (n - i) * dt
             s = self.sensor.valid_sample_at(t_i)
@@ -96,16 +97,37 @@ class ForceSteps:
                 invalid += 1
                 if age > fc.fault_after_s and self.spoiled is None:
                     self.spoiled = f"force sensor: no valid force for {age * 1e3:.0f} ms"
-            if s is not None:
-                found.append(len(wrenches))
-                wrenches.append(s.wrench)
-            else:
-                found.append(found[-1] if found else -1)
-        if wrenches:
-            mapped = fc.forces(wrenches, self.turn.now)
-            held = self.last_force
-            forces.extend(mapped[j] if j >= 0 else held for j in found)
-            self.last_force = mapped[-1]
+            picked.append(s)
+        ahead, self._ahead = self._ahead, None
+        if (ahead is not None and ahead[1] is self.turn.now and ahead[2] is self.last_force
+                and len(ahead[0]) == n and all(a is b for a, b in zip(ahead[0], picked))):
+            mapped, self.last_force = ahead[3], ahead[4]
         else:
-            forces.extend([self.last_force] * n)
+            mapped, self.last_force = self._mapped(picked)
+        forces.extend(mapped)
         return forces, invalid
+
+    def ahead(self, cycles: int, t_arrival: float) -> list:
+        """What :meth:`samples` would give at ``t_arrival`` (a datagram expected then), worked out
+        now and counted nothing (no age, no stale sample, no fault): the forces of steps
+        integrated ahead (:meth:`~rthshil.control.multiaxis.MultiAxisLoop.advance`). Kept for
+        the next :meth:`samples`, which takes them if its own samples are the same ones."""
+        n = cycles * self.per_cycle
+        picked = [self.sensor.valid_sample_at(t_arrival - (n - i) * self.dt) for i in range(n)]
+        mapped, last = self._mapped(picked)
+        self._ahead = (picked, self.turn.now, self.last_force, mapped, last)
+        return mapped
+
+    def _mapped(self, picked: list) -> tuple[list, object]:
+        """The force of each step from its sample (None: the last force held), and the last force."""
+        held = self.last_force
+        wrenches = [s.wrench for s in picked if s is not None]
+        if not wrenches:
+            return [held] * len(picked), held
+        mapped = self.channel.forces(wrenches, self.turn.now)
+        out, j = [], -1
+        for s in picked:
+            if s is not None:
+                j += 1
+            out.append(mapped[j] if j >= 0 else held)
+        return out, mapped[-1]

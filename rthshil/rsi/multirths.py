@@ -36,6 +36,10 @@ from .forcesource import ForceSource
 from .rths import RthsTask
 from .settings import ForceChannel, TrialHealth
 
+# how long before the next datagram is due its steps are integrated: after the last step's force
+# sample has come (polled 1 to 2 ms before, its reply some 0.3 to 0.6 ms after its poll on the
+# emulated lab's loop), before the datagram (on time within tens of microseconds)
+AHEAD_S = 0.3e-3
 RKORR = {"x": "RKorr.X", "y": "RKorr.Y", "z": "RKorr.Z", "a": "RKorr.A", "b": "RKorr.B", "c": "RKorr.C"}
 
 
@@ -93,6 +97,20 @@ class MultiAxisRthsTask(RthsTask):
                 out[j] = self._turn[i - 3]
         return out
 
+    ahead_s: float | None = AHEAD_S
+
+    def ahead(self, t_arrival: float) -> None:
+        """The next cycle's steps integrated before its datagram (expected at ``t_arrival``)
+        over the force samples it will take if it comes then, at the orientation last reported
+        (:meth:`~rthshil.rsi.forces.ForceSteps.ahead`,
+        :meth:`~rthshil.control.multiaxis.MultiAxisLoop.advance`). The datagram takes them when
+        its own samples and orientation are the same, the same arithmetic in the same order; else
+        the cycle integrates its own. Only the command is then left between the datagram and its
+        reply."""
+        driver = self.driver
+        if driver.phase == "trial" and driver.wants_forces and self.fault is None:
+            driver.advance(self.forces.ahead(1, t_arrival))
+
     def _no_row(self) -> tuple[float, ...]:
         return (math.nan, 0, -1, *([math.nan] * (5 * len(self.axes))))
 
@@ -111,4 +129,7 @@ class MultiAxisRthsTask(RthsTask):
         out["axes"] = list(self.axes)
         mimo = self.loop.mimo  # type: ignore[union-attr]
         out["mimo"] = None if mimo is None or mimo.loop is None else mimo.loop.summary()
+        # the cycles' steps integrated before their datagram: taken by it, integrated again by it
+        # (its force samples or orientation were not those ahead), or undone (no cycle came)
+        out["steps_ahead"] = dict(self.loop.ahead_counts)  # type: ignore[union-attr]
         return out

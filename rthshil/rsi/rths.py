@@ -261,6 +261,11 @@ class RthsTask:
         then its result (:meth:`~rthshil.control.trials.TrialDriver.finish_part`)."""
         self.driver.finish_part()
 
+    ahead_s: float | None = None  # the one-axis cycle integrates at its datagram (MultiAxisRthsTask works ahead)
+
+    def ahead(self, t_arrival: float) -> None:
+        pass
+
     def on_rejected_measurement(self, reason: str) -> None:
         """A trial with a rejected measurement is not learned from: it is repeated."""
         self.driver.taint(f"rejected measurement ({reason})")

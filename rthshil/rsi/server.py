@@ -19,6 +19,12 @@ Per datagram (:meth:`RsiServer.datagram_received`, the hot path):
    (arrival to ``sendto``, monotonic ns) goes into a 1 us histogram; one record row (the
    task's :meth:`record_row` and the link's latency and flags) goes into a preallocated ring.
 
+A task with work it can do before a datagram comes (:attr:`~rthshil.rsi.tasks.Task.ahead_s`:
+the multi-axis ``rths`` task integrates the cycle's steps over the force samples already in)
+is called that long before the next one is due (the last arrival plus a cycle), on a
+microsecond timer of the loop (:class:`ftsensor.looptimer.LoopTimer`); the datagram then
+takes or discards that work (:meth:`Task.ahead`). A datagram that comes first cancels it.
+
 No logging and no file I/O on the hot path. Everything else runs on the housekeeping side
 (:class:`~rthshil.rsi.runner.ServerRunner`): the watchdog, the status line, the operator's
 actions (:class:`~rthshil.rsi.operator.OperatorChannel`), and the listeners
@@ -35,6 +41,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ftsensor.looptimer import LoopTimer
+
 from ..base.config import ConfigError
 from ..base.stats import Histogram
 from ..control.record import FLAG_CLIPPED, FLAG_GAP, FLAG_STALE, FLAG_STOP, RowRing
@@ -42,6 +50,7 @@ from ..model.period import DEFAULT_PERIOD, CommandPeriod
 from ..protocol.codec import Rejected, RobDecoder, RobMessage, SenEncoder
 from ..protocol.ethernet import EthernetConfig
 from . import realtime
+from .arrival import ArrivalForecast
 from .clock import RobotClock
 from .limits import LimitGuard
 from .operator import OperatorChannel
@@ -150,9 +159,11 @@ class RsiServer(asyncio.DatagramProtocol):
         require_channels(config, task.name, task.needs)
         self.guard = LimitGuard(limits, self.space, period)
         self.operator_channel = OperatorChannel(task)
+        self.arrivals = ArrivalForecast()  # when the next datagram should come (a task that works ahead)
         self.reset_session()
         self.stop = False
         self.fault: str | None = None
+        self._ahead_timer: LoopTimer | None = None  # made on the loop (connection_made) for a task that works ahead
 
     def reset_session(self) -> None:
         self.robot_clock.reset_session()
@@ -173,6 +184,13 @@ class RsiServer(asyncio.DatagramProtocol):
     # -- asyncio ---------------------------------------------------------------------------------
     def connection_made(self, transport) -> None:  # type: ignore[override]
         self.transport = transport
+        if self.task.ahead_s is not None and self._ahead_timer is None:
+            self._ahead_timer = LoopTimer(asyncio.get_running_loop())
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if self._ahead_timer is not None:
+            self._ahead_timer.close()
+            self._ahead_timer = None
 
     def error_received(self, exc: Exception) -> None:
         self._count("socket_error")
@@ -246,6 +264,26 @@ class RsiServer(asyncio.DatagramProtocol):
                 flags |= FLAG_CLIPPED
             self.last_corr = bounded
         self._reply(ipoc, addr, t_ns, flags)
+        ahead_s = self.task.ahead_s
+        if not stale and ahead_s is not None and self._ahead_timer is not None and not self.stop:
+            forecast = self.arrivals
+            forecast.seen(self.last_arrival, self.robot_time)  # type: ignore[arg-type]
+            t_next = forecast.next_at(self.robot_time + self.period.cycle_s)
+            if t_next is not None:
+                self._ahead_timer.call_at(t_next - ahead_s, self._ahead, c.datagrams, t_next)
+
+    def _ahead(self, datagrams: int, t_next: float) -> None:
+        """The task's work ahead of the datagram expected at ``t_next``, unless one came since."""
+        if datagrams != self.counters.datagrams or self.stop:
+            return
+        try:
+            self.task.ahead(t_next)
+        except Exception as exc:  # as on the hot path: counted, the first kept, and stop the robot
+            self.counters.hot_path_errors += 1
+            if self.first_error is None:
+                self.first_error = repr(exc)[:300]
+            self.fault = self.fault or f"task error: {exc!r}"
+            self.stop = True
 
     def _correction(self, msg: RobMessage, cycles: int, late: int) -> list[float] | tuple[float, ...]:
         """The task's correction for this datagram; the last one once stopped (Stop is sent)."""

@@ -126,6 +126,11 @@ class SiteTask:
     def after_reply(self) -> None:
         pass
 
+    ahead_s: float | None = None  # nothing to do before a datagram: the simulation's step comes by TCP
+
+    def ahead(self, t_arrival: float) -> None:
+        pass
+
     @property
     def results(self) -> Sequence[TrialResult]:
         return ()

@@ -77,6 +77,17 @@ class Task(Protocol):
         ...
 
     @property
+    def ahead_s(self) -> float | None:
+        """How long (s) before the next datagram is due the server calls :meth:`ahead`; None:
+        never (a task with nothing to do before its datagram)."""
+        ...
+
+    def ahead(self, t_arrival: float) -> None:
+        """Work for the datagram expected at ``t_arrival`` (monotonic s) done before it comes;
+        :meth:`on_cycle` takes it if what it was worked out from still holds, else does its own."""
+        ...
+
+    @property
     def results(self) -> Sequence[TrialResult]:
         """The trials done so far (none for a task without trials), a trial still closing closed."""
         ...
@@ -130,6 +141,11 @@ class TrialFreeTask:
         return NO_ROW
 
     def after_reply(self) -> None:
+        pass
+
+    ahead_s: float | None = None
+
+    def ahead(self, t_arrival: float) -> None:
         pass
 
     @property

@@ -43,6 +43,10 @@ def test_loopback_trial_one_equals_virtual(runs):
     first = [t for t in loop.campaign.trials if not t.repeated][0]
     for axis in ("x", "y", "z"):
         assert first.e_rms_rel_axes[axis] == pytest.approx(virtual.trials[0].e_rms_rel_axes[axis], rel=0.01)
+    # its steps were integrated before their datagrams (the server's work ahead), the cycles
+    # taking them whole or in part: how many is the host's timing, that some were is the design
+    ahead = loop.server["task"]["steps_ahead"]
+    assert ahead["taken"] + ahead["partly"] > 0, ahead
 
 
 def test_every_axis_learns_and_the_others_stay_still(runs):

@@ -1,0 +1,44 @@
+"""When the robot's next datagram will come, on the PC's clock (pure: the caller passes the times).
+
+The KR C4 sends on its own clock's ticks; the PC sees each datagram later by the link and by
+whatever held the sender (on the emulated lab, the event loop the emulator shares). The offset
+of an arrival from its robot time (IPOC) is therefore the smallest one plus a delay that varies
+from datagram to datagram and now and then is long. :class:`ArrivalForecast` follows the
+median of that offset (a step of :data:`STEP_S` toward each new one: the median of a stationary
+offset, a slow drift between the two clocks followed at that rate) and forecasts the next
+arrival as its robot time plus the median. The last arrival plus a cycle would carry each
+datagram's own delay into the next forecast, and twice the spread.
+"""
+
+from __future__ import annotations
+
+import math
+
+STEP_S = 5e-6  # the median's step per datagram (s): 40 datagrams to follow a 0.2 ms change
+
+
+class ArrivalForecast:
+    def __init__(self, step_s: float = STEP_S):
+        if not (math.isfinite(step_s) and step_s > 0):
+            raise ValueError(f"the forecast's step must be a positive time, got {step_s!r} s")
+        self.step = step_s
+        self.offset: float | None = None  # the median of arrival - robot time (s)
+
+    def reset(self) -> None:
+        """A new session: the robot's clock starts again."""
+        self.offset = None
+
+    def seen(self, t_arrival: float, t_robot: float) -> None:
+        """A datagram of robot time ``t_robot`` (s, from its IPOC) came at ``t_arrival`` (s, the PC's)."""
+        d = t_arrival - t_robot
+        m = self.offset
+        if m is None or not math.isfinite(m):
+            self.offset = d
+        elif d > m:
+            self.offset = m + self.step
+        elif d < m:
+            self.offset = m - self.step
+
+    def next_at(self, t_robot_next: float) -> float | None:
+        """When the datagram of robot time ``t_robot_next`` should come (s, the PC's); None before any."""
+        return None if self.offset is None else t_robot_next + self.offset
