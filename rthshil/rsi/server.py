@@ -21,9 +21,11 @@ Per datagram (:meth:`RsiServer.datagram_received`, the hot path):
 
 A task with work it can do before a datagram comes (:attr:`~rthshil.rsi.tasks.Task.ahead_s`:
 the multi-axis ``rths`` task integrates the cycle's steps over the force samples already in)
-is called that long before the next one is due (the last arrival plus a cycle), on a
-microsecond timer of the loop (:class:`ftsensor.looptimer.LoopTimer`); the datagram then
-takes or discards that work (:meth:`Task.ahead`). A datagram that comes first cancels it.
+is called that long before the next one is due (its robot time plus the arrivals' median
+offset, :class:`~rthshil.rsi.arrival.ArrivalForecast`), on a microsecond timer of the loop
+(:class:`ftsensor.looptimer.LoopTimer`); the datagram then takes or discards that work
+(:meth:`Task.ahead`). A datagram that comes first cancels it; an error in it is one of the hot
+path's (counted, the first kept) and stops the robot.
 
 No logging and no file I/O on the hot path. Everything else runs on the housekeeping side
 (:class:`~rthshil.rsi.runner.ServerRunner`): the watchdog, the status line, the operator's
