@@ -155,7 +155,7 @@ class MultiAxisLoop:
         i0 = self.record.steps_done
         i, flat, f_ad = self._integrate(forces, self._force_ad, i0, [], saves)
         if saves:  # none at the trial's last step
-            self._advanced = (list(forces), saves, i0, i, flat, f_ad)
+            self._advanced = (list(forces), saves, i, flat, f_ad)
 
     def _undo(self) -> None:
         if self._advanced is not None:
@@ -203,7 +203,7 @@ class MultiAxisLoop:
         if adv is None:
             return (i0, *self._integrate(forces, self._force_ad, i0, []))
         self._advanced = None
-        ahead, saves, _, i, flat, f_ad = adv
+        ahead, saves, i, flat, f_ad = adv
         j = min(_same_prefix(ahead, forces), len(saves))
         counts = self.ahead_counts
         if j == len(saves):  # every step integrated ahead is the cycle's

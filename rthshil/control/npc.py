@@ -146,7 +146,8 @@ class PassivityBank:
         return self.p_error.copy(), self.p_total.copy(), self.guard_hits.copy()
 
     def restore(self, saved: tuple[list[float], list[float], list[int]]) -> None:
-        self.p_error, self.p_total, self.guard_hits = (x.copy() for x in saved)
+        """Back to ``saved`` (of :meth:`save`), whose lists the bank takes over: restore once."""
+        self.p_error, self.p_total, self.guard_hits = saved
 
     def step(self, zdot: Sequence[float], zdot_meas: Sequence[float], force_meas: Sequence[float],
              force_ad: Sequence[float]) -> tuple[list[float], list[float]]:

@@ -101,9 +101,11 @@ class ForceSteps:
         ahead, self._ahead = self._ahead, None
         if (ahead is not None and ahead[1] is self.turn.now and ahead[2] is self.last_force
                 and len(ahead[0]) == n and all(a is b for a, b in zip(ahead[0], picked))):
-            mapped, self.last_force = ahead[3], ahead[4]
+            mapped = ahead[3]
         else:
-            mapped, self.last_force = self._mapped(picked)
+            mapped = self._mapped(picked)
+        if mapped:
+            self.last_force = mapped[-1]
         forces.extend(mapped)
         return forces, invalid
 
@@ -114,20 +116,21 @@ class ForceSteps:
         the next :meth:`samples`, which takes them if its own samples are the same ones."""
         n = cycles * self.per_cycle
         picked = [self.sensor.valid_sample_at(t_arrival - (n - i) * self.dt) for i in range(n)]
-        mapped, last = self._mapped(picked)
-        self._ahead = (picked, self.turn.now, self.last_force, mapped, last)
+        mapped = self._mapped(picked)
+        self._ahead = (picked, self.turn.now, self.last_force, mapped)
         return mapped
 
-    def _mapped(self, picked: list) -> tuple[list, object]:
-        """The force of each step from its sample (None: the last force held), and the last force."""
+    def _mapped(self, picked: list) -> list:
+        """The force of each step from its sample; a step with none holds the force before it
+        (the last force for the first steps), so the last step's is the force held next."""
         held = self.last_force
         wrenches = [s.wrench for s in picked if s is not None]
         if not wrenches:
-            return [held] * len(picked), held
+            return [held] * len(picked)
         mapped = self.channel.forces(wrenches, self.turn.now)
         out, j = [], -1
         for s in picked:
             if s is not None:
                 j += 1
             out.append(mapped[j] if j >= 0 else held)
-        return out, mapped[-1]
+        return out
