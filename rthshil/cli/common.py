@@ -179,14 +179,13 @@ def health_from_args(args: argparse.Namespace):
 
 
 def apply_realtime(args: argparse.Namespace) -> dict[str, str] | None:
-    """The loopback's ``--realtime-priority`` and ``--sched-slice-us``: SCHED_FIFO, or else the
-    short slice, for the process before its threads start (they inherit it); what was applied,
-    for the JSON, or None when neither is asked for."""
-    if args.realtime_priority is None and not args.sched_slice_us:
+    """The loopback's ``--realtime-priority``: SCHED_FIFO for the process, before its threads start
+    (they inherit it); what was applied, for the JSON, or None without the option."""
+    if args.realtime_priority is None:
         return None
     from ..rsi import realtime
 
-    return realtime.apply(args.realtime_priority, slice_us=args.sched_slice_us)
+    return realtime.apply(args.realtime_priority)
 
 
 def run_job(job, launcher, args: argparse.Namespace):

@@ -8,7 +8,6 @@ import sys
 from ..base.cliargs import count, non_negative, number, output_file, output_folder, positive
 from ..base.config import ConfigError
 from ..base.jsonfile import write_json
-from ..rsi.realtime import DEFAULT_SLICE_US, check_slice_us
 from ..rsi.settings import TrialHealth
 from ..transfer.registry import ACTUATORS
 from .common import (
@@ -26,14 +25,6 @@ from .common import (
     period_from_args,
     run_job,
 )
-
-
-def slice_us(text: str) -> int:
-    """An argparse type: a scheduler slice (us), 0 or within the kernel's bounds."""
-    try:
-        return check_slice_us(number(int)(text), "--sched-slice-us")
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_parser(sub) -> None:
@@ -55,9 +46,6 @@ def add_parser(sub) -> None:
     p.add_argument("--plots", type=output_folder, help="folder for the PNG figures")
     p.add_argument("--realtime-priority", type=number(int, 1, 99), metavar="N",
                    help="SCHED_FIFO priority for the process and its threads, where permitted (reported in the JSON)")
-    p.add_argument("--sched-slice-us", type=slice_us, default=DEFAULT_SLICE_US, metavar="US",
-                   help="the scheduler slice to ask for (Linux 6.12 or later; no privilege): the process then runs "
-                        "as soon as it wakes, ahead of other work; 0 keeps the kernel's (default %(default)s us)")
     share = number(above=0.0, maximum=1.0)
     p.add_argument("--max-late-share", type=share, default=TrialHealth.max_late_share, metavar="SHARE",
                    help="a trial with more of its cycles late or missed than this share is run again, not learned "

@@ -117,8 +117,7 @@ def trial_reference(scenario: Scenario, period: CommandPeriod) -> ReferenceSolut
 async def serve(cfg: ServeConfig, run: ServeRun,
                 monitor: Callable[[RsiServer, str, Any], Listener] | None = None) -> dict:
     """The run; ``monitor(server, title, reference)`` builds the monitor's listener."""
-    rt = cfg.realtime
-    report = realtime.apply(rt.priority, rt.cpus, rt.lock_memory, rt.slice_us)
+    report = realtime.apply(cfg.realtime.priority, cfg.realtime.cpus, cfg.realtime.lock_memory)
     srv = cfg.server
     period = srv.period
     sensor = None

@@ -18,7 +18,6 @@ from ..model.period import CommandPeriod
 from ..model.toolframe import ToolFrame
 from ..protocol.cycle import DEFAULT_CYCLE_MS, check_cycle_ms, rsi_period
 from .forcesource import VENDORS, SensorSpec
-from .realtime import DEFAULT_SLICE_US, check_slice_us
 
 JOINTS = ("A1", "A2", "A3", "A4", "A5", "A6")
 
@@ -241,19 +240,6 @@ class RealtimeSection:
     priority: int | None = None  # SCHED_FIFO priority, e.g. 80
     cpus: list[int] | None = None
     lock_memory: bool = False
-    slice_us: int = DEFAULT_SLICE_US  # the scheduler slice asked for (us); 0: the kernel's own
-
-    def __post_init__(self) -> None:
-        p = self.priority
-        if p is not None and (isinstance(p, bool) or not isinstance(p, int) or not 1 <= p <= 99):
-            raise ConfigError(f"'realtime.priority' must be a whole number from 1 to 99, got {p!r}")
-        if self.cpus is not None and not (self.cpus and all(
-                isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in self.cpus)):
-            raise ConfigError(f"'realtime.cpus' must be a list of CPU numbers (0 or more), got {self.cpus!r}")
-        try:
-            check_slice_us(self.slice_us, "realtime.slice_us")
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
 
 
 @dataclass(frozen=True)

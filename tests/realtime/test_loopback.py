@@ -126,7 +126,7 @@ def test_a_simulated_sensor_that_does_not_answer_at_the_start_is_a_fault_in_one_
 
     monkeypatch.setattr(SimulatedSensor, "serve_on", lambda self, loop: None)  # it never answers
     out = tmp_path / "run.json"
-    code = main(["loopback", "--trials", "1", "--quiet", "--sched-slice-us", "0", "--json", str(out)])
+    code = main(["loopback", "--trials", "1", "--quiet", "--json", str(out)])
     err = capsys.readouterr().err
     assert code == 1
     assert "the simulated force sensor did not answer" in err and "no reply to SERIAL" in err
