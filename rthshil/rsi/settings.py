@@ -241,6 +241,13 @@ class RealtimeSection:
     cpus: list[int] | None = None
     lock_memory: bool = False
 
+    def __post_init__(self) -> None:
+        p = self.priority
+        if p is not None and not 1 <= p <= 99:
+            raise ConfigError(f"'realtime.priority' must be a whole number from 1 to 99 (SCHED_FIFO's), got {p!r}")
+        if self.cpus is not None and not (self.cpus and all(c >= 0 for c in self.cpus)):
+            raise ConfigError(f"'realtime.cpus' must be a list of CPU numbers (0 or more), got {self.cpus!r}")
+
 
 @dataclass(frozen=True)
 class ServeConfig:
