@@ -1,5 +1,5 @@
-"""``rthshil bench``: benchmarks that print JSON (virtual, actuators, rsi, latency, nonlinearity, soak,
-substructure, sweep, opensees). The benchmarks themselves are :mod:`rthshil.bench`."""
+"""``rthshil bench``: benchmarks that print JSON (virtual, actuators, rsi, latency, sensor, nonlinearity,
+soak, substructure, sweep, opensees). The benchmarks themselves are :mod:`rthshil.bench`."""
 
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ from .common import (
 
 def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print JSON")
-    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "nonlinearity", "soak", "substructure",
-                                    "sweep", "opensees"))
+    p.add_argument("what", choices=("virtual", "actuators", "rsi", "latency", "sensor", "nonlinearity", "soak",
+                                    "substructure", "sweep", "opensees"))
     p.add_argument("--dofs", default="10,500,1000", type=sizes, help="substructure: the shear buildings' sizes")
     p.add_argument("--minutes", type=positive, default=10.0, help="soak: how long the emulated experiment runs")
     p.add_argument("--datagrams", type=count, default=None,
@@ -43,7 +43,8 @@ def add_parser(sub) -> None:
     add_cycle_arg(p)
     p.add_argument("--pre-delay-ms", type=non_negative, default=16.0)
     p.add_argument("--post-delay-ms", type=non_negative, default=16.0)
-    p.add_argument("--duration", type=positive, default=90.0, help="latency: seconds of sine")
+    p.add_argument("--duration", type=positive, default=None,
+                   help="latency: seconds of sine (90); sensor: seconds of polling per run (10)")
     p.add_argument("--expect-ms", type=non_negative, default=32.0)
     p.add_argument("--tolerance-ms", type=positive, default=2.0)
     p.add_argument("--plots", type=output_folder, help="latency: folder for the commanded-vs-measured figure")
@@ -51,7 +52,8 @@ def add_parser(sub) -> None:
     p.add_argument("--actuator", help="virtual: default second-order; latency: default ideal; soak: default kr16")
     p.add_argument("--delay-ms", type=non_negative, default=10.0)
     p.add_argument("--trials", type=count, default=20)
-    p.add_argument("--repeat", type=count, default=3, help="virtual, nonlinearity: runs; the best (and median) is reported")
+    p.add_argument("--repeat", type=count, default=3,
+                   help="virtual, nonlinearity, sensor: runs; the best (and median) is reported")
     p.add_argument("--json", type=output_file, help="result file (default: stdout)")
     p.set_defaults(func=run)
 
@@ -89,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         actuator = check_actuators(args.actuator or "ideal")[0]
         robot, port = parse_host_port(args.target, 49152, "--target") if args.target else ("127.0.0.1", 0)
         emulated = _transfer(args, actuator, args.pre_delay_ms, args.post_delay_ms) if args.emulate else None
-        out = bench_latency(args.duration, robot, port, emulated, period, args.expect_ms, args.tolerance_ms,
+        out = bench_latency(args.duration or 90.0, robot, port, emulated, period, args.expect_ms, args.tolerance_ms,
                             args.plots)
         write_json(args.json, out)
         axes = ", ".join(f"{k} {v['delay_ms']:.2f} ms" for k, v in out["axes"].items())
@@ -97,6 +99,14 @@ def run(args: argparse.Namespace) -> int:
               f"{out['lost']}, late {out['late']}; expected {args.expect_ms:g} +- {args.tolerance_ms:g} ms: "
               f"{out['verdict']}", file=sys.stderr)
         return 0 if out["verdict"] == "PASS" else 1
+    if args.what == "sensor":
+        from ..bench.sensor import run as bench_sensor
+
+        out = bench_sensor(args.duration or 10.0, args.repeat)
+        write_json(args.json, out)
+        print(f"sensor: {out['cpu_us_per_poll_median']:.0f} us of CPU per 1 kHz poll (simulated sensor and driver on "
+              f"one loop), {out['core_share_median']:.0%} of a core", file=sys.stderr)
+        return 0
     if args.what == "rsi":
         from ..bench.rsi import run as bench_rsi
         from ..bench.rsi import run_with_monitor

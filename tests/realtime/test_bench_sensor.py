@@ -1,0 +1,31 @@
+"""``rthshil bench sensor``: the emulated lab's sensor pair on one loop, its CPU per poll in JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from rthshil.cli import main
+
+
+def test_the_sensor_bench_polls_the_simulated_sensor_and_reports_its_cost(tmp_path, capsys):
+    out = tmp_path / "sensor.json"
+    assert main(["bench", "sensor", "--duration", "0.5", "--repeat", "2", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["benchmark"] == "sensor" and len(d["runs"]) == 2
+    for run in d["runs"]:
+        c = run["counters"]
+        # every poll measured was answered or timed out (but the one in flight at either end of the
+        # window), none garbled; timing is not judged here
+        assert run["polls"] == c["polls"] > 0 and abs(c["replies"] + c["timeouts"] - c["polls"]) <= 1
+        assert c["errors"] == c["stray_frames"] == 0 and c["replies"] > 0
+        assert math.isfinite(run["cpu_us_per_poll"]) and run["cpu_us_per_poll"] > 0
+        assert 0 < run["core_share"] and run["latency"]["p50_us"] > 0
+    assert min(r["cpu_us_per_poll"] for r in d["runs"]) <= d["cpu_us_per_poll_median"] <= max(
+        r["cpu_us_per_poll"] for r in d["runs"])
+    assert "us of CPU per 1 kHz poll" in capsys.readouterr().err
+
+
+def test_a_non_positive_duration_is_refused(capsys):
+    assert main(["bench", "sensor", "--duration", "0"]) == 2
+    assert "--duration" in capsys.readouterr().err
