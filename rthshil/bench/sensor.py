@@ -33,7 +33,10 @@ async def measure(duration_s: float) -> dict:
     sim.serve_on(asyncio.get_running_loop())
     driver = FTSensor(bus)
     try:
-        await driver.start()
+        try:
+            await driver.start()
+        except TimeoutError as exc:  # a starved host, or a sensor that does not answer
+            return {"fault": f"the simulated sensor did not answer at the start ({exc})", "polls": 0}
         await asyncio.sleep(0.2)  # the schedule settled
         before = dict(driver.counters)
         cpu0, wall0 = time.process_time(), time.monotonic()
@@ -56,8 +59,10 @@ async def measure(duration_s: float) -> dict:
 
 
 def run(duration_s: float, repeat: int) -> dict:
-    """``repeat`` runs of ``duration_s`` (s); each, and the median CPU per poll."""
+    """``repeat`` runs of ``duration_s`` (s); each, and the median CPU per poll over the runs that
+    polled (None if none did; ``faults`` says why)."""
     runs = [asyncio.run(measure(duration_s)) for _ in range(repeat)]
-    return {"benchmark": "sensor", "runs": runs,
-            "cpu_us_per_poll_median": float(np.median([r["cpu_us_per_poll"] for r in runs])),
-            "core_share_median": float(np.median([r["core_share"] for r in runs]))}
+    good = [r for r in runs if "fault" not in r and r["polls"]]
+    return {"benchmark": "sensor", "runs": runs, "faults": [r["fault"] for r in runs if "fault" in r],
+            "cpu_us_per_poll_median": float(np.median([r["cpu_us_per_poll"] for r in good])) if good else None,
+            "core_share_median": float(np.median([r["core_share"] for r in good])) if good else None}

@@ -104,9 +104,12 @@ def run(args: argparse.Namespace) -> int:
 
         out = bench_sensor(args.duration or 10.0, args.repeat)
         write_json(args.json, out)
-        print(f"sensor: {out['cpu_us_per_poll_median']:.0f} us of CPU per 1 kHz poll (simulated sensor and driver on "
-              f"one loop), {out['core_share_median']:.0%} of a core", file=sys.stderr)
-        return 0
+        for fault in out["faults"]:
+            print(f"bench sensor: {fault}", file=sys.stderr)
+        if out["cpu_us_per_poll_median"] is not None:
+            print(f"sensor: {out['cpu_us_per_poll_median']:.0f} us of CPU per 1 kHz poll (simulated sensor and driver "
+                  f"on one loop), {out['core_share_median']:.0%} of a core", file=sys.stderr)
+        return 1 if out["faults"] else 0
     if args.what == "rsi":
         from ..bench.rsi import run as bench_rsi
         from ..bench.rsi import run_with_monitor

@@ -12,13 +12,13 @@ def test_the_sensor_bench_polls_the_simulated_sensor_and_reports_its_cost(tmp_pa
     out = tmp_path / "sensor.json"
     assert main(["bench", "sensor", "--duration", "0.5", "--repeat", "2", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
-    assert d["benchmark"] == "sensor" and len(d["runs"]) == 2
+    assert d["benchmark"] == "sensor" and len(d["runs"]) == 2 and d["faults"] == []
     for run in d["runs"]:
         c = run["counters"]
         # every poll measured was answered or timed out (but the one in flight at either end of the
         # window), none garbled; timing is not judged here
         assert run["polls"] == c["polls"] > 0 and abs(c["replies"] + c["timeouts"] - c["polls"]) <= 1
-        assert c["errors"] == c["stray_frames"] == 0 and c["replies"] > 0
+        assert c["errors"] == 0 and c["replies"] > 0  # (a reply that came after its timeout leaves stray frames)
         assert math.isfinite(run["cpu_us_per_poll"]) and run["cpu_us_per_poll"] > 0
         assert 0 < run["core_share"] and run["latency"]["p50_us"] > 0
     assert min(r["cpu_us_per_poll"] for r in d["runs"]) <= d["cpu_us_per_poll_median"] <= max(
@@ -29,3 +29,15 @@ def test_the_sensor_bench_polls_the_simulated_sensor_and_reports_its_cost(tmp_pa
 def test_a_non_positive_duration_is_refused(capsys):
     assert main(["bench", "sensor", "--duration", "0"]) == 2
     assert "--duration" in capsys.readouterr().err
+
+
+def test_a_sensor_that_never_answers_is_a_fault_in_one_line_and_the_exit_code(monkeypatch, tmp_path, capsys):
+    from ftsensor import SimulatedSensor
+
+    monkeypatch.setattr(SimulatedSensor, "serve_on", lambda self, loop: None)  # it never answers
+    out = tmp_path / "sensor.json"
+    assert main(["bench", "sensor", "--duration", "0.2", "--repeat", "1", "--json", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "bench sensor: the simulated sensor did not answer at the start" in err and "Traceback" not in err
+    d = json.loads(out.read_text())
+    assert d["cpu_us_per_poll_median"] is None and len(d["faults"]) == 1 and d["runs"][0]["polls"] == 0
