@@ -31,7 +31,9 @@ def test_the_forecast_follows_the_median_offset_not_the_last_datagram_s_delay():
         f.seen(100.0 + k * 0.004 + d, k * 0.004)
     median = float(np.median(delays))
     assert f.next_at(2000 * 0.004) == pytest.approx(100.0 + 2000 * 0.004 + median, abs=30e-6)
-    assert abs(f.offset - 100.0 - median) < abs(delays[-1] - median) + 30e-6 or delays[-1] < 2.05e-3
+    before = f.next_at(2001 * 0.004)
+    f.seen(100.0 + 2000 * 0.004 + median + 1e-3, 2000 * 0.004)  # one datagram 1 ms late
+    assert f.next_at(2001 * 0.004) - before == pytest.approx(10e-6, abs=1e-9)  # one step, not its 1 ms
     f.reset()
     assert f.next_at(1.0) is None
     for bad in (0.0, -1e-6, float("nan")):
