@@ -7,7 +7,10 @@ from datagram to datagram and now and then is long. :class:`ArrivalForecast` fol
 median of that offset (a step of :data:`STEP_S` toward each new one: the median of a stationary
 offset, a slow drift between the two clocks followed at that rate) and forecasts the next
 arrival as its robot time plus the median. The last arrival plus a cycle would carry each
-datagram's own delay into the next forecast, and twice the spread.
+datagram's own delay into the next forecast, and twice the spread. An arrival more than
+``reseed_s`` off the median (a cycle, on the server) starts the median afresh: the robot's
+clock restarted or jumped without a new session, or the link's delay changed for good, which
+steps of 5 us would take minutes to follow (a jump of 100 ms: 20 000 datagrams).
 """
 
 from __future__ import annotations
@@ -18,11 +21,14 @@ STEP_S = 5e-6  # the median's step per datagram (s): 40 datagrams to follow a 0.
 
 
 class ArrivalForecast:
-    def __init__(self, step_s: float = STEP_S):
-        if not (math.isfinite(step_s) and step_s > 0):
-            raise ValueError(f"the forecast's step must be a positive time, got {step_s!r} s")
+    def __init__(self, step_s: float = STEP_S, reseed_s: float | None = None):
+        for name, v in (("step", step_s), ("reseed time", step_s if reseed_s is None else reseed_s)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"the forecast's {name} must be a positive time, got {v!r} s")
         self.step = step_s
+        self.reseed = reseed_s
         self.offset: float | None = None  # the median of arrival - robot time (s)
+        self.reseeds = 0  # times an arrival so far off the median started it afresh
 
     def reset(self) -> None:
         """A new session: the robot's clock starts again."""
@@ -34,6 +40,9 @@ class ArrivalForecast:
         m = self.offset
         if m is None or not math.isfinite(m):
             self.offset = d
+        elif self.reseed is not None and abs(d - m) > self.reseed:
+            self.offset = d
+            self.reseeds += 1
         elif d > m:
             self.offset = m + self.step
         elif d < m:

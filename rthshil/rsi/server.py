@@ -161,7 +161,8 @@ class RsiServer(asyncio.DatagramProtocol):
         require_channels(config, task.name, task.needs)
         self.guard = LimitGuard(limits, self.space, period)
         self.operator_channel = OperatorChannel(task)
-        self.arrivals = ArrivalForecast()  # when the next datagram should come (a task that works ahead)
+        # when the next datagram should come (a task that works ahead), started afresh a cycle off
+        self.arrivals = ArrivalForecast(reseed_s=self.period.cycle_s)
         self.reset_session()
         self.stop = False
         self.fault: str | None = None

@@ -39,6 +39,25 @@ def test_the_forecast_follows_the_median_offset_not_the_last_datagram_s_delay():
     for bad in (0.0, -1e-6, float("nan")):
         with pytest.raises(ValueError, match="positive time"):
             ArrivalForecast(bad)
+        with pytest.raises(ValueError, match="reseed time must be a positive time"):
+            ArrivalForecast(reseed_s=bad)
+
+
+def test_an_arrival_more_than_a_cycle_off_starts_the_forecast_afresh():
+    """The robot's clock jumped 100 ms without a new session (or the link's delay changed for
+    good): the next forecast follows at once, where steps of 5 us would take 20 000 datagrams;
+    a datagram late by less than the cycle still moves it by one step."""
+    f = ArrivalForecast(step_s=5e-6, reseed_s=0.004)
+    for k in range(100):
+        f.seen(50.0 + k * 0.004 + 2e-3, k * 0.004)
+    f.seen(50.0 + 100 * 0.004 + 2e-3 + 3e-3, 100 * 0.004)  # 3 ms late: within the cycle
+    assert f.next_at(101 * 0.004) == pytest.approx(50.0 + 101 * 0.004 + 2e-3 + 5e-6, abs=1e-9) and f.reseeds == 0
+    f.seen(50.1 + 101 * 0.004 + 2e-3, 101 * 0.004)  # from here every datagram comes 100 ms later
+    assert f.next_at(102 * 0.004) == pytest.approx(50.1 + 102 * 0.004 + 2e-3, abs=1e-9) and f.reseeds == 1
+    plain = ArrivalForecast(step_s=5e-6)  # without a reseed time: the median's steps only
+    plain.seen(1.0, 0.0)
+    plain.seen(1.104, 0.004)
+    assert plain.next_at(0.008) == pytest.approx(1.008 + 5e-6, abs=1e-9) and plain.reseeds == 0
 
 
 class Stepped:
