@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import select
 import socket
 import subprocess
 import sys
@@ -83,7 +84,8 @@ def serve_main(argv: list[str]) -> int:
                                      "rejected": summary["rejected"], "task": summary["task"]["task"],
                                      "fault": summary.get("fault"), "gc_young_max_us": summary.get("gc_young_max_us"),
                                      "starved_ticks": summary.get("starved_ticks"),
-                                     "realtime": summary.get("realtime")}))
+                                     "realtime": summary.get("realtime"),
+                                     "steps_ahead": summary["task"].get("steps_ahead")}))
     return 0
 
 
@@ -143,16 +145,24 @@ def run(datagrams: int = 10_000, axes: int = 6, priority: int | None = None) -> 
         client_rt = client_priority(priority)  # the robot's stand-in as well, for the loop only
         t_next = time.perf_counter()
         for i in range(datagrams):
+            # both lanes' datagrams leave on the tick, as a KR C4's do (one lane waiting for the
+            # other's reply made its arrivals a reply later every other cycle: a server that
+            # forecasts the next datagram, the six-axis one, then never took its steps ahead)
             order = ("one", "six") if i % 2 == 0 else ("six", "one")  # neither always first
+            sent: dict[socket.socket, tuple[str, int]] = {}
             for lane in order:
                 ipoc[lane] += period.ipoc_step
-                t0 = time.perf_counter_ns()
+                sent[socks[lane]] = (lane, time.perf_counter_ns())
                 socks[lane].sendto(ROB.format(ipoc=ipoc[lane]).encode(), ("127.0.0.1", ports[lane]))
-                try:
-                    socks[lane].recv(4096)
+            deadline = time.perf_counter() + 0.5
+            while sent and (left := deadline - time.perf_counter()) > 0:
+                for s in select.select(list(sent), [], [], left)[0]:
+                    lane, t0 = sent.pop(s)
+                    try:
+                        s.recv(4096)
+                    except OSError:  # the server gone (port unreachable): no round trip, its summary says why
+                        continue
                     rtt[lane].append(time.perf_counter_ns() - t0)
-                except socket.timeout:
-                    pass
             t_next += period.cycle_s
             time.sleep(max(0.0, t_next - time.perf_counter()))
         if client_rt is not None:
@@ -177,6 +187,7 @@ def run(datagrams: int = 10_000, axes: int = 6, priority: int | None = None) -> 
                 "faults": {lane: servers[lane]["fault"] for lane in lanes},
                 "gc_young_max_us": {lane: servers[lane]["gc_young_max_us"] for lane in lanes},
                 "server_realtime": {lane: servers[lane]["realtime"] for lane in lanes}, "client_realtime": client_rt,
+                "steps_ahead": {lane: servers[lane]["steps_ahead"] for lane in lanes},
                 "p99_ratio_six_to_one": ratio, "client_p99_ratio_six_to_one": client_ratio, "target_ratio": 1.2,
                 "pass": bool(ratio is not None and ratio <= 1.2)}
     finally:

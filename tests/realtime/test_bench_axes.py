@@ -19,6 +19,8 @@ def test_the_six_axis_bench_answers_both_lanes_and_reports_the_ratio(tmp_path):
     assert d["p99_ratio_six_to_one"] == server["six"]["p99_us"] / server["one"]["p99_us"]
     assert d["pass"] == (d["p99_ratio_six_to_one"] <= 1.2)
     assert d["server_realtime"] == {"one": {}, "six": {}} and d["client_realtime"] is None
+    # the one-axis task integrates at its datagram; the six-axis one says what its work ahead came to
+    assert d["steps_ahead"]["one"] is None and set(d["steps_ahead"]["six"]) == {"taken", "partly", "redone", "undone"}
 
 
 class _Started(Exception):
