@@ -5,7 +5,7 @@ the sensor driver polling a simulated six-axis sensor on its own python-can virt
 trial driver, the hybrid loop, the record), one with the one-axis ``kist-table1`` and one with a
 six-axis scenario (:data:`SIX_AXES`: the interface body turning and translating on a coupled
 spring, a coupled 6 x 6 specimen). One client sends controller-style ``<Rob>`` datagrams every
-4 ms to both, one after the other, and measures each round trip; each server reports its own
+4 ms to both on the same tick (the order alternating) and measures each round trip; each server reports its own
 arrival-to-``sendto`` latency. ``p99_ratio_six_to_one`` is the six-axis server's p99 over the
 one-axis server's (both as the servers measure them, and as the client does). With a ``priority``
 (``--realtime-priority N``) both servers run at SCHED_FIFO N, as deploy/rthshil.toml runs the server,
