@@ -43,7 +43,7 @@ async def measure(duration_s: float) -> dict:
         await asyncio.sleep(duration_s)
         cpu1, wall1 = time.process_time(), time.monotonic()
         after = dict(driver.counters)
-        summary = driver.summary()
+        latency = driver.latency_percentiles()
     finally:
         await driver.stop()
         sim.stop()
@@ -55,7 +55,7 @@ async def measure(duration_s: float) -> dict:
     return {"duration_s": round(wall_s, 3), "polls": polls, "polls_per_s": round(polls / wall_s, 1),
             "cpu_us_per_poll": round(cpu_s / polls * 1e6, 1) if polls else math.nan,
             "core_share": round(cpu_s / wall_s, 3), "counters": counts,
-            "latency": summary.get("latency")}
+            "latency": latency}
 
 
 def run(duration_s: float, repeat: int) -> dict:

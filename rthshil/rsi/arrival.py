@@ -22,9 +22,10 @@ STEP_S = 5e-6  # the median's step per datagram (s): 40 datagrams to follow a 0.
 
 class ArrivalForecast:
     def __init__(self, step_s: float = STEP_S, reseed_s: float | None = None):
-        for name, v in (("step", step_s), ("reseed time", step_s if reseed_s is None else reseed_s)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"the forecast's {name} must be a positive time, got {v!r} s")
+        if not (math.isfinite(step_s) and step_s > 0):
+            raise ValueError(f"the forecast's step must be a positive time, got {step_s!r} s")
+        if reseed_s is not None and not (math.isfinite(reseed_s) and reseed_s > 0):
+            raise ValueError(f"the forecast's reseed time must be a positive time, got {reseed_s!r} s")
         self.step = step_s
         self.reseed = reseed_s
         self.offset: float | None = None  # the median of arrival - robot time (s)

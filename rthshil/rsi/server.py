@@ -206,9 +206,12 @@ class RsiServer(asyncio.DatagramProtocol):
         try:
             self._datagram(data, addr)
         except Exception as exc:  # never a traceback per datagram: counted, the first one kept
-            self.counters.hot_path_errors += 1
-            if self.first_error is None:
-                self.first_error = repr(exc)[:300]
+            self._hot_path_error(exc)
+
+    def _hot_path_error(self, exc: Exception) -> None:
+        self.counters.hot_path_errors += 1
+        if self.first_error is None:
+            self.first_error = repr(exc)[:300]
 
     def _datagram(self, data: bytes, addr) -> None:
         t_ns = self.clock_ns()
@@ -282,9 +285,7 @@ class RsiServer(asyncio.DatagramProtocol):
         try:
             self.task.ahead(t_next)
         except Exception as exc:  # as on the hot path: counted, the first kept, and stop the robot
-            self.counters.hot_path_errors += 1
-            if self.first_error is None:
-                self.first_error = repr(exc)[:300]
+            self._hot_path_error(exc)
             self.fault = self.fault or f"task error: {exc!r}"
             self.stop = True
 
