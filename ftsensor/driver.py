@@ -21,9 +21,13 @@ the next request waits until the late reply has come or :data:`LATE_WAIT_S` has 
 still busy with the old request would otherwise send its reply after the new one left). A late
 reply is discarded and counted (``late_replies``).
 
-Frames arrive through ``can.Notifier`` into a ``can.AsyncBufferedReader``: on SocketCAN the
-notifier reads from the event loop itself, on other buses (python-can's virtual bus) from
-its thread. The same code runs on both with no change but the bus arguments.
+Frames arrive through a ``can.Notifier`` given the event loop, which calls the driver's listener
+(:meth:`~FTSensor.on_frame`) on that loop: on SocketCAN (and
+:class:`~ftsensor.selectable.SelectableVirtualBus`) it reads the bus from the loop itself, on other
+buses (python-can's virtual bus) from its thread, handing each frame to the loop. The listener
+settles the request in flight at once; no task and no queue stand between the frame and the
+request (at 1 kHz each reply frame through a queue and a task was another turn of the loop). The
+same code runs on every bus with no change but the bus arguments.
 """
 
 from __future__ import annotations
@@ -128,8 +132,6 @@ class FTSensor:
         self._latency = np.full(100_000, np.nan)
         self._lat_n = 0
         self._notifier: can.Notifier | None = None
-        self._reader: can.AsyncBufferedReader | None = None
-        self._dispatch_task: asyncio.Task | None = None
         self._poll_task: asyncio.Task | None = None
         self._lock = asyncio.Lock()
         # the request in flight: the reply frames wanted, their future, the wall-clock time it left
@@ -143,9 +145,8 @@ class FTSensor:
     # -- life cycle ----------------------------------------------------------------------------
     async def start(self, poll: bool = True) -> Identity:
         loop = asyncio.get_running_loop()
-        self._reader = can.AsyncBufferedReader()
-        self._notifier = can.Notifier(self.bus, [self._reader], timeout=0.05, loop=loop)
-        self._dispatch_task = asyncio.create_task(self._dispatch(), name="ftsensor-dispatch")
+        # with the loop given, the notifier calls on_frame on the loop, whichever way it reads the bus
+        self._notifier = can.Notifier(self.bus, [self.on_frame], timeout=0.05, loop=loop)
         try:
             self.identity = await self.read_identity()
         except BaseException:
@@ -157,14 +158,14 @@ class FTSensor:
 
     async def stop(self) -> None:
         self._polling = False
-        for task in (self._poll_task, self._dispatch_task):
-            if task is not None:
-                task.cancel()
-                try:
-                    await task
-                except (asyncio.CancelledError, Exception):
-                    pass
-        self._poll_task = self._dispatch_task = None
+        task = self._poll_task
+        if task is not None:
+            task.cancel()
+            try:
+                await task
+            except (asyncio.CancelledError, Exception):
+                pass
+        self._poll_task = None
         if self._notifier is not None:
             self._notifier.stop()
             self._notifier = None
@@ -177,26 +178,25 @@ class FTSensor:
         await self.stop()
 
     # -- transactions ----------------------------------------------------------------------------
-    async def _dispatch(self) -> None:
-        assert self._reader is not None
-        while True:
-            msg = await self._reader.get_message()
-            pending = self._pending
-            # a frame on the bus before the request in flight left answers an older one (it came
-            # late to us: a host that did not read in time); python-can stamps frames with the
-            # wall clock (the kernel's receive time on SocketCAN, the send on the virtual bus)
-            stale = pending is not None and 0.0 < msg.timestamp < pending[2] - STAMP_SLACK_S
-            if pending is None or stale or msg.arbitration_id not in pending[0] or not msg.dlc:
-                if (pending is None or stale) and msg.dlc and msg.arbitration_id == self._gauge_reply_id:
-                    self.counters["late_replies"] += 1  # a reply to a request that timed out: discarded
-                    self._late_came.set()
-                else:
-                    self.counters["stray_frames"] += 1  # other devices, our own echo, a late reply's frames
-                continue
-            wanted, fut, _ = pending
-            wanted[msg.arbitration_id] = bytes(msg.data)
-            if all(v is not None for v in wanted.values()) and not fut.done():
-                fut.set_result(self.clock())
+    def on_frame(self, msg: can.Message) -> None:
+        """The notifier's listener (called on the event loop): a frame that answers the request in
+        flight is kept, and the request settled once all its frames are in; any other is counted."""
+        pending = self._pending
+        # a frame on the bus before the request in flight left answers an older one (it came
+        # late to us: a host that did not read in time); python-can stamps frames with the
+        # wall clock (the kernel's receive time on SocketCAN, the send on the virtual bus)
+        stale = pending is not None and 0.0 < msg.timestamp < pending[2] - STAMP_SLACK_S
+        if pending is None or stale or msg.arbitration_id not in pending[0] or not msg.dlc:
+            if (pending is None or stale) and msg.dlc and msg.arbitration_id == self._gauge_reply_id:
+                self.counters["late_replies"] += 1  # a reply to a request that timed out: discarded
+                self._late_came.set()
+            else:
+                self.counters["stray_frames"] += 1  # other devices, our own echo, a late reply's frames
+            return
+        wanted, fut, _ = pending
+        wanted[msg.arbitration_id] = bytes(msg.data)
+        if all(v is not None for v in wanted.values()) and not fut.done():
+            fut.set_result(self.clock())
 
     async def transact(self, op: Op, arg: int | None, reply_ops: tuple[int, ...],
                        timeout_s: float) -> tuple[dict[int, bytes], float, float]:
