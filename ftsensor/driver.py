@@ -2,8 +2,12 @@
 
 ``FTSensor(bus, base_id=0x20)``: :meth:`~FTSensor.start` reads the sensor's identity (serial
 number, firmware, counts per unit, unit codes, the calibration matrix) and starts polling the
-gauges on an absolute schedule (1 kHz by default; a late wake-up is caught up, never
-accumulated). Each poll becomes a time-stamped :class:`Sample` in N and N m:
+gauges on an absolute schedule (1 kHz by default), each poll woken at its slot by a ``timerfd``
+(:class:`~ftsensor.looptimer.LoopTimer`: asyncio's own timers wake up to a millisecond late, and a
+poll that woke late had the next one due as soon as its reply came: polls in pairs 0.5 ms apart
+with 1.8 ms between the pairs). A slot the loop was kept from (a stalled host) is skipped and
+counted (``missed_polls``), not made up by polls back to back: a reading taken late is a reading of
+now, and a burst of them only keeps the loop busy while the rest of the process catches up. Each poll becomes a time-stamped :class:`Sample` in N and N m:
 
     FT = C (SG - bias) / [CPF, CPF, CPF, CPT, CPT, CPT]   (then unit codes -> SI)
 
@@ -38,12 +42,12 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
 
 import can
 import numpy as np
 
 from . import protocol as p
+from .looptimer import LoopTimer
 from .protocol import Identity, Op
 
 log = logging.getLogger("ftsensor")
@@ -79,6 +83,11 @@ LATE_WAIT_S = 0.005
 STAMP_SLACK_S = 1e-4
 
 
+def _wake(slot: asyncio.Future) -> None:
+    if not slot.done():  # cancelled: the polling was stopped while it waited
+        slot.set_result(None)
+
+
 class SensorTimeout(TimeoutError):
     """The sensor did not answer a request in time."""
 
@@ -100,7 +109,6 @@ class FTSensor:
         identity_timeout_s: float = 0.1,
         history: int = 8192,
         stuck_after: int | None = 250,
-        clock: Callable[[], float] = time.monotonic,
     ):
         if not rate_hz > 0:
             raise ValueError("rate_hz must be positive")
@@ -110,7 +118,6 @@ class FTSensor:
         self.period = 1.0 / rate_hz
         self.reply_timeout = reply_timeout_s if reply_timeout_s is not None else max(2.0 * self.period, 2e-3)
         self.identity_timeout = identity_timeout_s
-        self.clock = clock
         # A live strain-gauge ADC always toggles its last bits; a gauge that repeats the same
         # count for ``stuck_after`` readings in a row is taken as stuck (None: no check).
         self.stuck_after = stuck_after
@@ -124,7 +131,7 @@ class FTSensor:
         self._n = 0
         self.counters = {"polls": 0, "replies": 0, "timeouts": 0, "errors": 0, "saturated": 0,
                          "status_errors": 0, "stuck_gauge": 0, "stray_frames": 0, "late_replies": 0,
-                         "schedule_resyncs": 0}
+                         "missed_polls": 0}
         # after a timeout no request leaves until the late reply has come (and been discarded) or
         # LATE_WAIT_S has passed: a reply never taken for the next request's
         self._late_owed = False
@@ -196,7 +203,7 @@ class FTSensor:
         wanted, fut, _ = pending
         wanted[msg.arbitration_id] = bytes(msg.data)
         if all(v is not None for v in wanted.values()) and not fut.done():
-            fut.set_result(self.clock())
+            fut.set_result(time.monotonic())
 
     async def transact(self, op: Op, arg: int | None, reply_ops: tuple[int, ...],
                        timeout_s: float) -> tuple[dict[int, bytes], float, float]:
@@ -216,7 +223,7 @@ class FTSensor:
             else:
                 msg = can.Message(arbitration_id=p.can_id(self.base_id, op), data=p.request(op, arg),
                                   is_extended_id=False)
-            t_send = self.clock()
+            t_send = time.monotonic()
             self._pending = (ids, fut, time.time())
             try:
                 self.bus.send(msg)
@@ -281,7 +288,7 @@ class FTSensor:
                                                            self.reply_timeout)
         except SensorTimeout:
             self.counters["timeouts"] += 1
-            return self._store(Sample(self.clock() - self.reply_timeout, math.nan, _NAN6, (), 0,
+            return self._store(Sample(time.monotonic() - self.reply_timeout, math.nan, _NAN6, (), 0,
                                       SampleFlag.TIMEOUT))
         self.counters["replies"] += 1
         try:
@@ -329,17 +336,32 @@ class FTSensor:
             self._poll_task = asyncio.create_task(self._poll_loop(), name="ftsensor-poll")
 
     async def _poll_loop(self) -> None:
-        t_next = self.clock()
+        loop = asyncio.get_running_loop()
+        try:
+            timer: LoopTimer | None = LoopTimer(loop)
+        except (OSError, AttributeError):  # no timerfd (not Linux): asyncio's timers, a millisecond coarse
+            timer = None
         period = self.period
-        while self._polling:
-            now = self.clock()
-            if t_next > now:
-                await asyncio.sleep(t_next - now)
-            await self.poll()
-            t_next += period
-            if self.clock() - t_next > 20 * period:  # far behind (a stall): start afresh
-                self.counters["schedule_resyncs"] += 1
-                t_next = self.clock()
+        t_next = time.monotonic()
+        try:
+            while self._polling:
+                now = time.monotonic()
+                if t_next > now:
+                    if timer is None:
+                        await asyncio.sleep(t_next - now)
+                    else:
+                        slot = loop.create_future()
+                        timer.call_at(t_next, _wake, slot)
+                        await slot
+                await self.poll()
+                t_next += period
+                missed = int((time.monotonic() - t_next) / period)
+                if missed > 0:  # the loop was kept from those slots: skipped, the grid kept
+                    self.counters["missed_polls"] += missed
+                    t_next += missed * period
+        finally:
+            if timer is not None:
+                timer.close()
 
     async def wait_sample(self) -> Sample:
         """The next sample the polling produces; :class:`PollingStopped` if the polling has ended
