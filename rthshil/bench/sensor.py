@@ -5,7 +5,9 @@ The simulated sensor (:class:`ftsensor.SimulatedSensor`, answering from the loop
 :class:`ftsensor.selectable.SelectableVirtualBus`, as :class:`rthshil.lab.emulated.EmulatedLab`
 runs them beside the RSI server and the emulated robot. Reported: the polls made and answered,
 the process's CPU time per poll (both ends of the bus: on a real cell only the driver's half
-runs on the PC), its share of one core, and the driver's request-to-reply latency.
+runs on the PC), its share of one core, the driver's request-to-reply latency, and the polls'
+grid: the intervals between the instants requests left (the driver's history, up to its last
+8192), 1 ms each when every poll leaves at its slot.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ async def measure(duration_s: float) -> dict:
         cpu1, wall1 = time.process_time(), time.monotonic()
         after = dict(driver.counters)
         latency = driver.latency_percentiles()
+        sent = np.array([sample.t for sample in driver.samples(after["polls"] - before["polls"])])
     finally:
         await driver.stop()
         sim.stop()
@@ -55,7 +58,15 @@ async def measure(duration_s: float) -> dict:
     return {"duration_s": round(wall_s, 3), "polls": polls, "polls_per_s": round(polls / wall_s, 1),
             "cpu_us_per_poll": round(cpu_s / polls * 1e6, 1) if polls else math.nan,
             "core_share": round(cpu_s / wall_s, 3), "counters": counts,
-            "latency": latency}
+            "latency": latency, "poll_interval_ms": _interval_percentiles(sent)}
+
+
+def _interval_percentiles(sent_s: np.ndarray) -> dict[str, float]:
+    """Percentiles (ms) of the intervals between consecutive instants (s); empty for fewer than two."""
+    if len(sent_s) < 2:
+        return {}
+    qs = (1, 10, 50, 90, 99)
+    return {f"p{q}": round(float(v), 3) for q, v in zip(qs, np.percentile(np.diff(sent_s) * 1e3, qs))}
 
 
 def run(duration_s: float, repeat: int) -> dict:
