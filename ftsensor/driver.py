@@ -83,11 +83,6 @@ LATE_WAIT_S = 0.005
 STAMP_SLACK_S = 1e-4
 
 
-def _wake(slot: asyncio.Future) -> None:
-    if not slot.done():  # cancelled: the polling was stopped while it waited
-        slot.set_result(None)
-
-
 class SensorTimeout(TimeoutError):
     """The sensor did not answer a request in time."""
 
@@ -350,9 +345,7 @@ class FTSensor:
                     if timer is None:
                         await asyncio.sleep(t_next - now)
                     else:
-                        slot = loop.create_future()
-                        timer.call_at(t_next, _wake, slot)
-                        await slot
+                        await timer.wait_until(t_next)
                 await self.poll()
                 t_next += period
                 missed = int((time.monotonic() - t_next) / period)

@@ -94,6 +94,13 @@ class LoopTimer:
         for _, _, callback, args in ready:
             callback(*args)
 
+    async def wait_until(self, when: float) -> None:
+        """Return at ``when`` (``time.monotonic()`` s), at once if past: ``asyncio.sleep`` to the
+        microsecond. A wait cancelled before its instant leaves a callback that does nothing."""
+        slot = self._loop.create_future()
+        self.call_at(when, _settle, slot)
+        await slot
+
     @property
     def pending(self) -> int:
         return len(self._due)
@@ -105,3 +112,8 @@ class LoopTimer:
             os.close(self._fd)
             self._fd = -1
             self._due.clear()
+
+
+def _settle(slot: asyncio.Future) -> None:
+    if not slot.done():  # cancelled: the wait was given up
+        slot.set_result(None)

@@ -283,9 +283,7 @@ class Emulator(asyncio.DatagramProtocol):
                     while time.monotonic() < deadline:
                         pass
                 elif delay > 0:
-                    tick = loop.create_future()
-                    timer.call_at(deadline, _wake, tick)
-                    await tick
+                    await timer.wait_until(deadline)
                 else:
                     # late, let the loop run first: a controller behind its deadlines that caught
                     # up without yielding kept the server in its process from answering (every
@@ -418,7 +416,3 @@ class Emulator(asyncio.DatagramProtocol):
             w = [a + b for a, b in zip(w, frame.weight_wrench(r_bs).tolist())]
         return tuple(w)
 
-
-def _wake(tick: asyncio.Future) -> None:
-    if not tick.done():  # cancelled: the run was stopped while it waited
-        tick.set_result(None)

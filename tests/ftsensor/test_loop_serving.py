@@ -73,6 +73,28 @@ async def test_the_loop_timer_runs_each_callback_in_order_and_never_before_its_i
         timer.close()
 
 
+async def test_wait_until_returns_at_its_instant_never_before_and_a_cancelled_wait_leaves_the_timer_working():
+    loop = asyncio.get_running_loop()
+    errors = []
+    loop.set_exception_handler(lambda lp, ctx: errors.append(ctx.get("exception")))
+    timer = LoopTimer(loop)
+    try:
+        when = time.monotonic() + 0.003
+        await asyncio.wait_for(timer.wait_until(when), 5.0)
+        assert time.monotonic() >= when
+        await asyncio.wait_for(timer.wait_until(time.monotonic() - 1.0), 5.0)  # past: at once
+        waiter = asyncio.ensure_future(timer.wait_until(time.monotonic() + 0.002))
+        await asyncio.sleep(0)
+        waiter.cancel()  # its callback still fires, on a future already cancelled: nothing raised
+        when = time.monotonic() + 0.004
+        await asyncio.wait_for(timer.wait_until(when), 5.0)
+        assert time.monotonic() >= when and waiter.cancelled() and timer.pending == 0
+        assert errors == []
+    finally:
+        timer.close()
+        loop.set_exception_handler(None)
+
+
 async def test_a_timer_callback_that_raises_leaves_the_later_ones_armed():
     loop = asyncio.get_running_loop()
     errors = []
