@@ -6,8 +6,9 @@ gauges on an absolute schedule (1 kHz by default), each poll woken at its slot b
 (:class:`~ftsensor.looptimer.LoopTimer`: asyncio's own timers wake up to a millisecond late, and a
 poll that woke late had the next one due as soon as its reply came: polls in pairs 0.5 ms apart
 with 1.8 ms between the pairs). A slot the loop was kept from (a stalled host) is skipped and
-counted (``missed_polls``), not made up by polls back to back: a reading taken late is a reading of
-now, and a burst of them only keeps the loop busy while the rest of the process catches up. Each poll becomes a time-stamped :class:`Sample` in N and N m:
+counted (``missed_polls``), not made up by polls back to back: a reading taken late is a reading
+of now, and a burst of them only keeps the loop busy while the rest of the process catches up.
+Each poll becomes a time-stamped :class:`Sample` in N and N m:
 
     FT = C (SG - bias) / [CPF, CPF, CPF, CPT, CPT, CPT]   (then unit codes -> SI)
 
