@@ -5,9 +5,10 @@ number, firmware, counts per unit, unit codes, the calibration matrix) and start
 gauges on an absolute schedule (1 kHz by default), each poll woken at its slot by a ``timerfd``
 (:class:`~ftsensor.looptimer.LoopTimer`: asyncio's own timers wake up to a millisecond late, and a
 poll that woke late had the next one due as soon as its reply came: polls in pairs 0.5 ms apart
-with 1.8 ms between the pairs). A slot the loop was kept from (a stalled host) is skipped and
-counted (``missed_polls``), not made up by polls back to back: a reading taken late is a reading
-of now, and a burst of them only keeps the loop busy while the rest of the process catches up.
+with 1.8 ms between the pairs). Slots a busy or stalled loop kept the polling from are caught
+up, a poll at once after each reply until the schedule is met again, never accumulated; more than
+20 slots behind (a stall), the schedule starts afresh (``schedule_resyncs``). Skipping the missed
+slots instead was tried: beside a loaded host it gave more stale force samples and late packets.
 Each poll becomes a time-stamped :class:`Sample` in N and N m:
 
     FT = C (SG - bias) / [CPF, CPF, CPF, CPT, CPT, CPT]   (then unit codes -> SI)
@@ -127,7 +128,7 @@ class FTSensor:
         self._n = 0
         self.counters = {"polls": 0, "replies": 0, "timeouts": 0, "errors": 0, "saturated": 0,
                          "status_errors": 0, "stuck_gauge": 0, "stray_frames": 0, "late_replies": 0,
-                         "missed_polls": 0}
+                         "schedule_resyncs": 0}
         # after a timeout no request leaves until the late reply has come (and been discarded) or
         # LATE_WAIT_S has passed: a reply never taken for the next request's
         self._late_owed = False
@@ -348,11 +349,10 @@ class FTSensor:
                     else:
                         await timer.wait_until(t_next)
                 await self.poll()
-                t_next += period
-                missed = int((time.monotonic() - t_next) / period)
-                if missed > 0:  # the loop was kept from those slots: skipped, the grid kept
-                    self.counters["missed_polls"] += missed
-                    t_next += missed * period
+                t_next += period  # a slot already due (a late wake-up) is polled at once: caught up
+                if time.monotonic() - t_next > 20 * period:  # far behind (a stall): start afresh
+                    self.counters["schedule_resyncs"] += 1
+                    t_next = time.monotonic()
         finally:
             if timer is not None:
                 timer.close()

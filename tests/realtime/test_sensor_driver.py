@@ -337,31 +337,27 @@ async def test_the_emulated_lab_names_a_driver_whose_polling_died_at_the_start()
         await asyncio.wait_for(lab.run(HoldTask(), load_scenario("kist-table1")), timeout=60.0)
 
 
-async def test_slots_a_stalled_loop_missed_are_skipped_and_counted_not_polled_back_to_back(serving):
-    """The loop is held 40 ms (a stalled host): the 1 kHz slots it missed are counted as missed, and
-    the polling goes on at its grid, not with a burst of polls to make them up (a reading taken
-    late is a reading of now; a burst only keeps the loop busy while the process catches up).
-    Catching up would poll back to back until the schedule was met again: about 40 polls, none
-    counted as missed."""
+async def test_after_a_stall_the_schedule_starts_afresh_and_the_polling_never_bursts(serving):
+    """The loop is held 40 ms (a stalled host), far more than the 20 slots the polling catches up:
+    the schedule starts afresh (counted), and the 1 kHz goes on from there. Catching up all 40
+    slots would poll back to back (each reply takes about 0.5 ms): about 40 polls in the 20 ms
+    after, not 20 or so."""
     import time
 
     async def body(sensor, sim):
         sensor.start_polling()
         for _ in range(20):
             await sensor.wait_sample()
-        missed0 = sensor.counters["missed_polls"]
+        resyncs0 = sensor.counters["schedule_resyncs"]
         time.sleep(0.04)  # the whole loop held
         n0 = sensor.counters["polls"]
         t_back = time.monotonic()
-        while time.monotonic() - t_back < 0.01:
+        while time.monotonic() - t_back < 0.02:
             await sensor.wait_sample()
         polled = sensor.counters["polls"] - n0
-        missed = sensor.counters["missed_polls"] - missed0
-        # at least the 40 ms less a slot or two; a loaded host only adds to it
-        assert missed >= 35, sensor.counters
-        # 10 ms back: at most a poll a slot (10), and one at once; catching up, about 20 (each
-        # reply takes about 0.5 ms); a slower host only polls less
-        assert polled <= 12, (polled, sensor.counters)
+        assert sensor.counters["schedule_resyncs"] > resyncs0, sensor.counters
+        # 20 ms back: at most a poll a slot (20), and one at once; a slower host only polls less
+        assert polled <= 24, (polled, sensor.counters)
         return sensor
 
     await _with_sensor(serving, "stalled", {"faults": Faults()}, body, reply_timeout_s=0.02)
