@@ -22,6 +22,8 @@ import numpy as np
 from ftsensor import FTSensor, SimulatedSensor
 from ftsensor.selectable import SelectableVirtualBus
 
+from ..base.stats import percentiles
+
 _channels = itertools.count()
 WRENCH = (1.5, -2.0, 40.0, 0.1, -0.05, 0.2)  # N, N m: a steady load (the cost does not depend on it)
 
@@ -58,15 +60,8 @@ async def measure(duration_s: float) -> dict:
     return {"duration_s": round(wall_s, 3), "polls": polls, "polls_per_s": round(polls / wall_s, 1),
             "cpu_us_per_poll": round(cpu_s / polls * 1e6, 1) if polls else math.nan,
             "core_share": round(cpu_s / wall_s, 3), "counters": counts,
-            "latency": latency, "poll_interval_ms": _interval_percentiles(sent)}
-
-
-def _interval_percentiles(sent_s: np.ndarray) -> dict[str, float]:
-    """Percentiles (ms) of the intervals between consecutive instants (s); empty for fewer than two."""
-    if len(sent_s) < 2:
-        return {}
-    qs = (1, 10, 50, 90, 99)
-    return {f"p{q}": round(float(v), 3) for q, v in zip(qs, np.percentile(np.diff(sent_s) * 1e3, qs))}
+            "latency": latency,
+            "poll_interval_ms": percentiles(np.diff(sent), qs=(1, 10, 50, 90, 99), unit="ms", scale=1e3)}
 
 
 def run(duration_s: float, repeat: int) -> dict:

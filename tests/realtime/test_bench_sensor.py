@@ -22,7 +22,8 @@ def test_the_sensor_bench_polls_the_simulated_sensor_and_reports_its_cost(tmp_pa
         assert math.isfinite(run["cpu_us_per_poll"]) and run["cpu_us_per_poll"] > 0
         assert 0 < run["core_share"] and run["latency"]["p50_us"] > 0
         grid = run["poll_interval_ms"]  # the intervals between requests: their spread is the benchmark's
-        assert list(grid) == ["p1", "p10", "p50", "p90", "p99"] and 0 < grid["p1"] <= grid["p50"] <= grid["p99"]
+        assert list(grid) == ["p1_ms", "p10_ms", "p50_ms", "p90_ms", "p99_ms", "max_ms"]
+        assert 0 < grid["p1_ms"] <= grid["p50_ms"] <= grid["p99_ms"] <= grid["max_ms"]
     assert min(r["cpu_us_per_poll"] for r in d["runs"]) <= d["cpu_us_per_poll_median"] <= max(
         r["cpu_us_per_poll"] for r in d["runs"])
     assert "us of CPU per 1 kHz poll" in capsys.readouterr().err
