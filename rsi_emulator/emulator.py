@@ -29,6 +29,7 @@ import asyncio
 import logging
 import math
 import random
+import select
 import sys
 import time
 from dataclasses import dataclass, field
@@ -79,7 +80,7 @@ class EmulatorSettings:
     seed: int = 1
     status_every_s: float = 1.0
     precise_timing: bool = False  # spin the last 1.5 ms to each deadline (the loop's timer wakes tens of us late)
-    stall_s: float = 0.0  # every stall_every_s the controller stalls this long (then catches up its deadlines)
+    stall_s: float = 0.0  # every stall_every_s the controller stalls this long (then catches up its deadlines, a burst)
     # SEND values of a program running in RSI_MOVECORR that the models do not make (a driver that
     # scales by the override must not read 0 %): user tags of the SEND part, by tag
     signals: dict = field(default_factory=lambda: {"OvPro.R": 100.0, "ProgStatus.R": 3.0})
@@ -132,6 +133,7 @@ class Emulator(asyncio.DatagramProtocol):
         self.rng = random.Random(s.seed)
         self.status_stream = status_stream
         self.transport: asyncio.DatagramTransport | None = None
+        self._poll = select.poll()  # the socket, to see at a tick whether a reply is waiting in it
         self._replies: dict[int, dict] = {}
         self._held_back: bytes | None = None
         self._ahead_error: Exception | None = None  # an error of the cycle's work done at its reply
@@ -139,7 +141,12 @@ class Emulator(asyncio.DatagramProtocol):
         self._decided: tuple[float, ...] | None = None  # the correction its reply put in force, when it came
         self.t_mono0 = time.monotonic()
         self.counters = {"sent": 0, "replies": 0, "matched": 0, "late": 0, "lost_out": 0, "lost_in": 0,
-                         "duplicated": 0, "reordered": 0, "rejected_replies": 0, "type_mismatch": 0}
+                         "duplicated": 0, "reordered": 0, "rejected_replies": 0, "type_mismatch": 0,
+                         "read_at_tick": 0, "overruns": 0}
+        self.overrun_s = 0.0  # how long the host held the emulated controller past its ticks, in all
+        # a tick later than this resumes from where it is, the emulated world waiting with it (a
+        # planned stall, stall_s, catches up instead: the burst a stalled controller sends)
+        self.resync_after_s = self.cycle / 2 if s.stall_s == 0 else math.inf
         # send periods, bounded: |period - cycle| in 1 us bins, the longest, the first and last send
         self.jitter = Histogram(100_000)
         self.cycles_sent = 0
@@ -153,6 +160,11 @@ class Emulator(asyncio.DatagramProtocol):
     # -- wire ----------------------------------------------------------------------------------
     def connection_made(self, transport) -> None:  # type: ignore[override]
         self.transport = transport
+        self._poll.register(transport.get_extra_info("socket").fileno(), select.POLLIN)
+
+    def _reply_waiting(self) -> bool:
+        """A datagram is in the socket that the loop has not read yet."""
+        return bool(self._poll.poll(0))
 
     def datagram_received(self, data: bytes, addr) -> None:
         if self.settings.loss and self.rng.random() < self.settings.loss:
@@ -289,6 +301,22 @@ class Emulator(asyncio.DatagramProtocol):
                     # up without yielding kept the server in its process from answering (every
                     # datagram of the burst late) and stalled it for the whole burst
                     await asyncio.sleep(0)
+                behind = time.monotonic() - deadline
+                if behind > self.resync_after_s:
+                    # the host held the controller past its tick (a KR C4's never is): its clock
+                    # resumes from now, and the cell's and the sensor's time with it, so the next
+                    # datagram has its whole cycle to be answered, not the part the hold left
+                    self.t_mono0 += behind
+                    self.overrun_s += behind
+                    self.counters["overruns"] += 1
+                if self._decided is None and ipoc not in self._replies and self._reply_waiting():
+                    # the reply is in the socket at the tick, as a KR C4 judges it, but the loop
+                    # queued this tick before reading it (both came ready at one wake-up after a
+                    # hold): two turns of the loop read it (the first still runs this task first)
+                    await asyncio.sleep(0)
+                    await asyncio.sleep(0)
+                    if self._decided is not None or ipoc in self._replies:
+                        self.counters["read_at_tick"] += 1
                 # 1. the reply to the datagram of the previous cycle (taken when it came, or now)
                 if self._ahead_error is not None:
                     raise self._ahead_error
@@ -363,6 +391,7 @@ class Emulator(asyncio.DatagramProtocol):
             period = {"mean_ms": mean * 1e3, "p99_jitter_ms": self.jitter.percentiles((99,))["p99_us"] * 1e-3,
                       "max_ms": self.max_period_s * 1e3}
         return {"stop": self.stop_reason, "exit_code": self.exit_code, "cycles": self.cycles_sent,
+                "overrun_ms": self.overrun_s * 1e3,
                 "delay_reported": self.controller.late_total, "counters": dict(self.counters),
                 "period": period, "max_applied_step_mm": self.max_applied_step_mm, "correction_mode": self.settings.correction, "actuator": self.settings.actuator,
                 "pre_delay_ms": self.settings.pre_delay_s * 1e3, "post_delay_ms": self.settings.post_delay_s * 1e3,

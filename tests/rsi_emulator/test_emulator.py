@@ -222,3 +222,91 @@ def test_a_cell_error_while_simulating_at_a_reply_ends_the_run_as_the_cycles_own
 
     with pytest.raises(LimitViolation, match="injected"):
         asyncio.run(main())
+
+
+class _HoldingPeer(asyncio.DatagramProtocol):
+    """An RSI server (:class:`~rthshil.rsi.server.RsiServer`, HoldTask) in the emulator's loop that,
+    every ``every`` datagrams, holds the whole loop as a busy host holds a loopback's process:
+    ``before_reading`` (s) between the datagram's arrival and the server reading it (so that the
+    emulator's next tick and the reply come ready at one wake-up), or ``after_answering`` (s) once
+    the reply has left (the tick after comes that much late)."""
+
+    def __init__(self, every: int, before_reading: float = 0.0, after_answering: float = 0.0):
+        from rthshil.rsi.server import RsiServer
+        from rthshil.rsi.tasks import HoldTask
+
+        self.server = RsiServer(ETH, HoldTask(), "127.0.0.1", freeze_gc=False)
+        self.every, self.before, self.after = every, before_reading, after_answering
+        self.n = 0
+        self.holds = 0
+        self.ipocs: list[int] = []
+
+    def connection_made(self, transport):
+        self.server.connection_made(transport)
+
+    def datagram_received(self, data, addr):
+        import re
+        import time
+
+        self.n += 1
+        self.ipocs.append(int(re.search(rb"<IPOC>(\d+)</IPOC>", data).group(1)))
+        loop = asyncio.get_running_loop()
+        held = self.n % self.every == 10
+        self.holds += held
+        if held and self.before:
+            def hold_then_read():
+                time.sleep(self.before)
+                loop.call_soon(self.server.datagram_received, data, addr)
+
+            loop.call_soon(hold_then_read)
+            return
+        self.server.datagram_received(data, addr)
+        if held and self.after:
+            loop.call_soon(time.sleep, self.after)
+
+
+def _against(peer: _HoldingPeer, **settings) -> dict:
+    async def main():
+        loop = asyncio.get_running_loop()
+        tr, _ = await loop.create_datagram_endpoint(lambda: peer, local_addr=("127.0.0.1", 0))
+        emu = Emulator(ETH, EmulatorSettings(server=("127.0.0.1", tr.get_extra_info("sockname")[1]),
+                                             duration_s=1.6, timeout=1000, **settings), status_stream=None)
+        summary = await emu.run()
+        tr.close()
+        return summary
+
+    return asyncio.run(main())
+
+
+def test_a_reply_waiting_in_the_socket_at_the_tick_is_on_time():
+    """The loop held 4.5 ms before the server read the datagram: the reply leaves in the same
+    wake-up as the emulator's tick, which asyncio queues first. A KR C4 judges its reply by what
+    has come at its tick; the emulator looks in its socket there and reads it, not a late packet."""
+    peer = _HoldingPeer(every=50, before_reading=0.0045)
+    c = _against(peer)["counters"]
+    assert peer.holds >= 6
+    assert c["read_at_tick"] >= peer.holds - 2  # each hold: a reply found in the socket at the tick
+    assert c["late"] <= 2  # only what a loaded machine adds: without the look, one a hold
+
+
+def test_a_controller_held_past_its_tick_resumes_from_there_and_gives_each_reply_its_cycle():
+    """The loop held 10 ms after a reply: the emulator's next tick is 6 ms late. It does not send
+    the cycles it missed back to back (each of those replies would have had less than nothing of
+    its cycle); its clock, the cell's and the sensor's resume from there, and the server sees one
+    datagram per IPOC step as always."""
+    peer = _HoldingPeer(every=50, after_answering=0.010)
+    summary = _against(peer)
+    c = summary["counters"]
+    assert peer.holds >= 6
+    assert c["overruns"] >= peer.holds - 1 and summary["overrun_ms"] >= 4.0 * (peer.holds - 1)
+    assert c["late"] <= 2  # caught up instead: the datagram after each hold late as well
+    assert set(np.diff(peer.ipocs)) == {4}
+
+
+def test_a_planned_stall_still_catches_up_its_deadlines():
+    """``stall_s`` is a controller that stalls and then sends what it missed: a burst to test a
+    server against, so its ticks do not resume from the stall."""
+    summary = _against(_HoldingPeer(every=10**9), stall_s=0.02, stall_every_s=0.4)
+    c = summary["counters"]
+    assert c["overruns"] == 0 and summary["overrun_ms"] == 0.0
+    assert c["late"] >= 3  # each stall: its burst's replies cannot all have come
