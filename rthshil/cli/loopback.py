@@ -114,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.json, out)
     t = out["trials"]
     print(f"loopback: {len(t)} trials, e_rms_rel {t[0]['e_rms_rel']:.3e} -> {t[-1]['e_rms_rel']:.3e}, "
-          f"late packets {out['late_packets']}, RSI timeouts {out['rsi_timeouts']}, "
+          f"late packets {out['late_packets']} (emulator held {out['emulator_overruns']}), "
+          f"RSI timeouts {out['rsi_timeouts']}, "
           f"reply p99 {out['latency'].get('p99_us')} us" + (f"; FAULT {out['fault']}" if out.get("fault") else ""),
           file=sys.stderr)
     return 1 if out.get("fault") else 0

@@ -131,7 +131,8 @@ def run_multi_axis_loopback_cli(args: argparse.Namespace) -> int:
     write_json(args.json, out)
     t = result.campaign.trials
     print(f"loopback: {len(t)} trials over {', '.join(scenario.axes)}, e_rms_rel {t[0].e_rms_rel:.3e} -> "
-          f"{t[-1].e_rms_rel:.3e}, late packets {out['late_packets']}, RSI timeouts {out['rsi_timeouts']}, "
+          f"{t[-1].e_rms_rel:.3e}, late packets {out['late_packets']} (emulator held {out['emulator_overruns']}), "
+          f"RSI timeouts {out['rsi_timeouts']}, "
           f"reply p99 {out['latency'].get('p99_us')} us" + (f"; FAULT {out['fault']}" if out.get("fault") else ""),
           file=sys.stderr)
     return 1 if out.get("fault") else 0

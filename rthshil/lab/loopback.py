@@ -67,6 +67,8 @@ class LoopbackResult:
             "mode": "loopback",
             "cycle_ms": self.cycle_ms,
             "late_packets": em["counters"]["late"],
+            # ticks the host held the emulated controller past by more than half a cycle (resumed from there)
+            "emulator_overruns": em["counters"]["overruns"],
             "rsi_timeouts": int("RSITimeout" in (em.get("stop") or "")),
             "latency": self.server["latency"],
             "server": self.server,
