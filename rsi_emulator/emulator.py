@@ -133,7 +133,7 @@ class Emulator(asyncio.DatagramProtocol):
         self.rng = random.Random(s.seed)
         self.status_stream = status_stream
         self.transport: asyncio.DatagramTransport | None = None
-        self._poll = select.poll()  # the socket, to see at a tick whether a reply is waiting in it
+        self._fd = -1  # the socket's, to see at a tick whether a reply is waiting in it
         self._replies: dict[int, dict] = {}
         self._held_back: bytes | None = None
         self._ahead_error: Exception | None = None  # an error of the cycle's work done at its reply
@@ -160,11 +160,11 @@ class Emulator(asyncio.DatagramProtocol):
     # -- wire ----------------------------------------------------------------------------------
     def connection_made(self, transport) -> None:  # type: ignore[override]
         self.transport = transport
-        self._poll.register(transport.get_extra_info("socket").fileno(), select.POLLIN)
+        self._fd = transport.get_extra_info("socket").fileno()
 
     def _reply_waiting(self) -> bool:
         """A datagram is in the socket that the loop has not read yet."""
-        return bool(self._poll.poll(0))
+        return bool(select.select((self._fd,), (), (), 0.0)[0])  # select: sockets on every platform
 
     def datagram_received(self, data: bytes, addr) -> None:
         if self.settings.loss and self.rng.random() < self.settings.loss:
