@@ -15,7 +15,11 @@ where asyncio's own timers wake up to a millisecond late):
 Steps 1 and 2 are done when the reply comes, if it comes in time (:meth:`Emulator.take_reply`):
 what the cycle then does with it is settled, and the cycle's datagram leaves at its deadline
 with no simulation before it, as a KR C4's leaves on its tick. A reply that has not come by the
-deadline is a late packet there, and the cycle does steps 1 and 2 itself.
+deadline is a late packet there, and the cycle does steps 1 and 2 itself. The reply is judged
+by what has come at the tick, as a KR C4 judges it: one waiting in the socket is read there. A
+tick the host held more than half a cycle late resumes from there (an overrun, counted): the
+controller's clock, the cell's and the sensor's wait with it, and the next datagram has its
+whole cycle to be answered.
 
 Transport imperfections, each a setting: datagram loss (each direction), duplication,
 reordering (a datagram held back and sent after the next), and send jitter (each datagram
