@@ -207,3 +207,11 @@ def run_job(job, launcher, args: argparse.Namespace):
     finally:
         if launcher is not None:
             launcher.close()
+
+
+def link_summary(out: dict) -> str:
+    """The link part of a loopback's last line, from its JSON: late packets, the emulator's
+    overruns, RSI timeouts, the reply p99 and the fault, if any."""
+    return (f"late packets {out['late_packets']} (emulator held {out['emulator_overruns']}), "
+            f"RSI timeouts {out['rsi_timeouts']}, reply p99 {out['latency'].get('p99_us')} us"
+            + (f"; FAULT {out['fault']}" if out.get("fault") else ""))

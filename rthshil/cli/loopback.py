@@ -21,6 +21,7 @@ from .common import (
     apply_realtime,
     controlled_scenario,
     health_from_args,
+    link_summary,
     monitor_launcher,
     period_from_args,
     run_job,
@@ -114,8 +115,5 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.json, out)
     t = out["trials"]
     print(f"loopback: {len(t)} trials, e_rms_rel {t[0]['e_rms_rel']:.3e} -> {t[-1]['e_rms_rel']:.3e}, "
-          f"late packets {out['late_packets']} (emulator held {out['emulator_overruns']}), "
-          f"RSI timeouts {out['rsi_timeouts']}, "
-          f"reply p99 {out['latency'].get('p99_us')} us" + (f"; FAULT {out['fault']}" if out.get("fault") else ""),
-          file=sys.stderr)
+          + link_summary(out), file=sys.stderr)
     return 1 if out.get("fault") else 0

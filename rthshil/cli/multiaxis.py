@@ -13,6 +13,7 @@ from .common import (
     apply_realtime,
     controller_overrides,
     health_from_args,
+    link_summary,
     monitor_launcher,
     options_for,
     period_from_args,
@@ -131,8 +132,5 @@ def run_multi_axis_loopback_cli(args: argparse.Namespace) -> int:
     write_json(args.json, out)
     t = result.campaign.trials
     print(f"loopback: {len(t)} trials over {', '.join(scenario.axes)}, e_rms_rel {t[0].e_rms_rel:.3e} -> "
-          f"{t[-1].e_rms_rel:.3e}, late packets {out['late_packets']} (emulator held {out['emulator_overruns']}), "
-          f"RSI timeouts {out['rsi_timeouts']}, "
-          f"reply p99 {out['latency'].get('p99_us')} us" + (f"; FAULT {out['fault']}" if out.get("fault") else ""),
-          file=sys.stderr)
+          f"{t[-1].e_rms_rel:.3e}, " + link_summary(out), file=sys.stderr)
     return 1 if out.get("fault") else 0

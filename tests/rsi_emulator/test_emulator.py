@@ -1,6 +1,8 @@
 """rsi_emulator: against an independent RSI server; controller behaviour; imperfections; timeout."""
 
 import asyncio
+import re
+import time
 
 import numpy as np
 import pytest
@@ -245,9 +247,6 @@ class _HoldingPeer(asyncio.DatagramProtocol):
         self.server.connection_made(transport)
 
     def datagram_received(self, data, addr):
-        import re
-        import time
-
         self.n += 1
         self.ipocs.append(int(re.search(rb"<IPOC>(\d+)</IPOC>", data).group(1)))
         loop = asyncio.get_running_loop()
